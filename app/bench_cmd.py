@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=3.0,
                    help="detect: seconds per detector and camera")
     p.add_argument("--trials", type=int, default=40, help="doa: simulated rooms")
-    p.add_argument("--log-seconds", dest="seconds_log", type=float, default=20.0,
+    p.add_argument("--log-seconds", dest="seconds_log", type=float, default=60.0,
                    help="replay: seconds of the bundled world to record and replay")
     p.add_argument("--seed", type=int, default=0, help="doa: seed of the simulated rooms")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")

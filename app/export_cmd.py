@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
-    from app.robot_log import LogError, LogReader
+    from app.log_reader import LogError, LogReader
     from perception.microphone import write_wav
 
     try:

@@ -58,26 +58,36 @@ class Pipeline:
         self.vad = VoiceActivityDetector(mic.sample_rate_hz)
         self.doa = DoaTracker(mic.spacing_m, mic.sample_rate_hz)
         self.decision: Decision | None = None
+        self.new_person = False  # a track was confirmed since the last decision
 
     def joints(self, stamp_s: float, angles: GazeAngles) -> None:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
         self.history.add(stamp_s, angles)
 
-    def frames(self, stamp_s: float, frames: list[Frame]) -> list[FrameResult]:
-        """Frames of the cameras taken together at about ``stamp_s``."""
+    def frames(self, stamp_s: float, frames: list[Frame],
+               detections: list[list[Detection]] | None = None) -> list[FrameResult]:
+        """Frames of the cameras taken together at about ``stamp_s``; ``detections`` (one list
+        per frame) when they were found beforehand, e.g. on a DetectorPool."""
         measurements: list[FaceMeasurement] = []
         results = []
         views = []
-        for frame in frames:
+        for k, frame in enumerate(frames):
             fp = self.cameras[frame.camera]
-            dets, ms = fp.measure_frame(frame)
+            if detections is None:
+                dets, ms = fp.measure_frame(frame)
+            else:
+                dets = detections[k]
+                ms = fp.measurements(frame, dets)
             results.append(FrameResult(frame, tuple(dets), tuple(ms)))
             measurements.extend(ms)
             views.append(camera_view(self.cfg, fp.camera, self.history.at(frame.stamp_s),
                                      frame.stamp_s))
             self.counts.frames += 1
             self.counts.detections += len(dets)
+        confirmed = self.belief.counts["confirmed"]
         self.belief.update_faces(stamp_s, measurements, views)
+        if self.belief.counts["confirmed"] > confirmed:
+            self.new_person = True  # someone new: decide now rather than at the next period
         return results
 
     def audio(self, block: AudioBlock) -> bool:
@@ -96,6 +106,7 @@ class Pipeline:
     def decide(self, t_s: float) -> Decision:
         """The arbiter's decision for ``t_s``."""
         self.decision = self.arbiter.step(t_s, self.belief.persons(t_s))
+        self.new_person = False
         self.counts.decisions += 1
         return self.decision
 

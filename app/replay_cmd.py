@@ -13,8 +13,11 @@ import argparse
 import heapq
 import json
 import sys
+from collections import deque
+from collections.abc import Iterator
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -137,6 +140,8 @@ def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone
             if len(pending) == len(cameras):  # a frame from every camera: one batch
                 frames = list(pending.values())
                 results = pipe.frames(stamp, frames)  # type: ignore[arg-type]
+                if pipe.new_person:
+                    pipe.decide(stamp)
                 pending.clear()
                 if video:
                     if writer is None:
@@ -173,7 +178,7 @@ def replay_summary(pipe: Pipeline, end_s: float, decided_s: float) -> dict:
 
 
 def _run_log(args: argparse.Namespace, cfg: RobotConfig) -> int:
-    from app.robot_log import LogError, LogReader
+    from app.log_reader import LogError, LogReader
 
     try:
         reader = LogReader(args.log)
@@ -193,11 +198,56 @@ def _run_log(args: argparse.Namespace, cfg: RobotConfig) -> int:
     return 0
 
 
-def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True) -> dict:
-    """The pipeline over a robot log, in log-time order, with the head pose it recorded."""
+def detected(reader, pool, lookahead: int = 12) -> Iterator[tuple[Any, list | None]]:
+    """The log's messages in order; camera images decoded and their faces found on ``pool``
+    (a DetectorPool), up to ``lookahead`` messages ahead. A JPEG that does not decode ends
+    the replay there, marked as damage on ``reader``."""
+    from app.log_reader import LogMessage
+
+    pending: deque = deque()
+
+    def take() -> tuple[Any, list | None] | None:
+        msg, fut = pending.popleft()
+        if fut is None:
+            return msg, None
+        try:
+            image, dets = fut.result()
+        except ValueError as exc:
+            reader.mark_damage(msg.topic, msg.stamp_s, exc)
+            return None
+        return LogMessage(msg.topic, msg.stamp_s, image), dets
+
+    try:
+        for msg in reader.messages(decode_images=False):
+            fut = None
+            if msg.topic.startswith("/camera/"):
+                fut = pool.submit(msg.topic.split("/")[2], msg.payload.decode)
+            pending.append((msg, fut))
+            while pending and (pending[0][1] is None or pending[0][1].done()
+                               or len(pending) > lookahead):
+                item = take()
+                if item is None:
+                    return
+                yield item
+        while pending:
+            item = take()
+            if item is None:
+                return
+            yield item
+    finally:
+        for _, fut in pending:
+            if fut is not None:
+                fut.cancel()
+
+
+def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
+               workers: int = 2) -> dict:
+    """The pipeline over a robot log, in log-time order, with the head pose it recorded;
+    faces are found on ``workers`` threads ahead of the belief (same result as one)."""
     from app.sim_outputs import VideoOut
     from gaze.gaze_controller import GazeController
     from perception.camera import Frame
+    from perception.detector_pool import DetectorPool, single_threaded_opencv
     from perception.microphone import AudioBlock
 
     pipe = Pipeline(cfg)
@@ -206,6 +256,7 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True) -> dict:
     period = cfg.attention.arbiter.period_s
     t_decide, end = 0.0, 0.0
     batch: list[Frame] = []
+    found: list[list] = []
     writer = None
     n_cams = len(cfg.cameras)
 
@@ -214,7 +265,9 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True) -> dict:
         if not batch:
             return
         stamp = batch[0].stamp_s
-        results = pipe.frames(stamp, list(batch))
+        results = pipe.frames(stamp, list(batch), list(found))
+        if pipe.new_person:  # as live: someone new is decided on at once
+            pipe.decide(stamp)
         if video:
             if writer is None:
                 h, w = batch[0].image.shape[:2]
@@ -223,24 +276,29 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True) -> dict:
                 tracks = {p.track_id: p.position_m for p in pipe.persons(stamp)}
                 writer.add(stamp, results, pipe.decision, tracks)
         batch.clear()
+        found.clear()
 
-    for msg in reader:
-        if batch and (msg.stamp_s != batch[0].stamp_s or not msg.topic.startswith("/camera/")):
-            flush()
-        while t_decide <= msg.stamp_s:
-            pipe.decide(t_decide)
-            t_decide += period
-        end = max(end, msg.stamp_s)
-        if msg.topic == "/joints":
-            readings = dict(zip(msg.payload["names"], msg.payload["positions_rad"]))
-            if all(a in readings for a in gaze.actuators):
-                pipe.joints(msg.stamp_s, gaze.angles_of(readings))
-        elif msg.topic == "/audio":
-            pipe.audio(AudioBlock(msg.stamp_s, msg.payload, fs))
-        elif msg.topic.startswith("/camera/"):
-            name = msg.topic.split("/")[2]
-            batch.append(Frame(name, msg.stamp_s, pipe.counts.frames + len(batch), msg.payload))
-    flush()
+    with single_threaded_opencv(), DetectorPool(cfg, workers) as pool:
+        for msg, dets in detected(reader, pool):
+            if batch and (msg.stamp_s != batch[0].stamp_s
+                          or not msg.topic.startswith("/camera/")):
+                flush()
+            while t_decide <= msg.stamp_s:
+                pipe.decide(t_decide)
+                t_decide += period
+            end = max(end, msg.stamp_s)
+            if msg.topic == "/joints":
+                readings = dict(zip(msg.payload["names"], msg.payload["positions_rad"]))
+                if all(a in readings for a in gaze.actuators):
+                    pipe.joints(msg.stamp_s, gaze.angles_of(readings))
+            elif msg.topic == "/audio":
+                pipe.audio(AudioBlock(msg.stamp_s, msg.payload, fs))
+            elif msg.topic.startswith("/camera/"):
+                name = msg.topic.split("/")[2]
+                batch.append(Frame(name, msg.stamp_s, pipe.counts.frames + len(batch),
+                                   msg.payload))
+                found.append(dets)
+        flush()
     if writer is not None:
         writer.close()
     return {**replay_summary(pipe, end, t_decide), "damage": reader.damage}

@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
+import cv2
+
 from app.attention_drive import AttentionDrive
 from app.errors import UserError
 from app.pipeline import Pipeline
@@ -85,9 +87,12 @@ class LockedLog:
         return locked
 
 
-def open_devices(args: argparse.Namespace, cfg: RobotConfig, clock: MonotonicClock
+def open_devices(args: argparse.Namespace, cfg: RobotConfig, clock: MonotonicClock,
+                 opener: Callable[[str | int], cv2.VideoCapture] = cv2.VideoCapture
                  ) -> tuple[dict[str, FrameSource], Microphone, BoardLink]:
-    """Open every device, naming the first that is missing; nothing has moved yet."""
+    """Open every device, naming the first that is missing; nothing has moved yet.
+
+    ``opener`` opens a camera device (``cv2.VideoCapture``); tests pass one they can unplug."""
     opened: list = []
     try:
         cameras: dict[str, FrameSource] = {}
@@ -97,8 +102,8 @@ def open_devices(args: argparse.Namespace, cfg: RobotConfig, clock: MonotonicClo
             device = getattr(args, cam.name, None) or cam.device
             if device is None:
                 raise UserError(f"camera {cam.name}: no device (--{cam.name} or config)")
-            src = VideoCaptureSource(cam.name, device, clock,
-                                     on_message=lambda m: print(m, file=sys.stderr))
+            src = VideoCaptureSource(cam.name, device, clock, opener=opener,
+                                     on_message=lambda m: print(m, file=sys.stderr, flush=True))
             src.open()
             opened.append(src)
             cameras[cam.name] = src
@@ -152,7 +157,7 @@ def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, Fr
                 for f in frames:
                     log.image(f.camera, f.stamp_s, f.image)
         now = clock.now()
-        if now >= next_decision:
+        if now >= next_decision or pipe.new_person:  # someone new: at once
             decision = pipe.decide(now)
             if drive is not None:
                 drive.set_decision(decision)
@@ -171,9 +176,11 @@ def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, Fr
             stop.wait(0.002)
 
 
-def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+def run(args: argparse.Namespace, cfg: RobotConfig,
+        camera_opener: Callable[[str | int], cv2.VideoCapture] = cv2.VideoCapture) -> int:
+    """The live agent until ``--duration`` or a signal; ``camera_opener`` as for open_devices."""
     clock = MonotonicClock()
-    cameras, mic, link = open_devices(args, cfg, clock)
+    cameras, mic, link = open_devices(args, cfg, clock, camera_opener)
     table = ActuatorTable.from_config(cfg)
     drive = AttentionDrive(cfg)
     pipe = Pipeline(cfg)
@@ -204,7 +211,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     worker = threading.Thread(target=perceive, name="perception", daemon=True,
                               args=(pipe, None if args.still else drive, cameras, mic, clock,
                                     stop, log))
-    signal.signal(signal.SIGTERM, lambda *_: loop.stop())
+    old_term = signal.signal(signal.SIGTERM, lambda *_: loop.stop())
     worker.start()
     cycles = None if args.duration is None else int(args.duration / cfg.control_period_s)
     print(f"running: cameras {', '.join(cameras)}, microphone, {link.name}; Ctrl-C stops",
@@ -212,6 +219,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     try:
         stats = loop.run(cycles=cycles)  # Ctrl-C ends it: to neutral, then relaxed
     finally:
+        signal.signal(signal.SIGTERM, old_term)
         stop.set()
         worker.join(timeout=2.0)
         for cam in cameras.values():
@@ -226,5 +234,6 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         print(f"recorded to {args.record}")
     print(f"perception: {c.frames} frames, {c.detections} detections, {c.voiced_blocks} "
           f"voiced of {c.audio_blocks} audio blocks, {c.decisions} decisions; camera drops "
-          + ", ".join(f"{n} {s.dropped}" for n, s in cameras.items()))
+          + ", ".join(f"{n} {s.dropped}" for n, s in cameras.items()) + "; camera reopens "
+          + ", ".join(f"{n} {getattr(s, 'reopens', 0)}" for n, s in cameras.items()))
     return 0

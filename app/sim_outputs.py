@@ -4,15 +4,67 @@ top view of belief against truth, the joint trajectories, and ``summary.json``."
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Generic, TypeVar, overload
 
 import cv2
 import numpy as np
 
 from app.errors import UserError
 from app.pipeline import FrameResult
-from attention.metrics import attention_share, tracking_metrics
+from attention.metrics import attention_share
 from attention.records import Decision
+
+T = TypeVar("T")
+SERIES_CAPACITY = 4000  # samples a thinned series keeps at most (a 40 s run has 500)
+
+
+class ThinnedSeries(Sequence[T], Generic[T]):
+    """A series sampled for plots that stays bounded however long the run: it keeps every
+    ``every``-th sample appended, and on reaching ``capacity`` drops every other one and doubles
+    ``every``; the first sample and the latest are always in it. Below capacity it is all."""
+
+    def __init__(self, capacity: int = SERIES_CAPACITY) -> None:
+        if capacity < 2:
+            raise ValueError("capacity must be >= 2")
+        self.capacity = capacity
+        self.every = 1
+        self.appended = 0
+        self._kept: list[T] = []
+        self._latest: list[T] = []  # the latest sample when it is not one of the kept ones
+
+    def append(self, item: T) -> None:
+        """Add the next sample (kept if its index is a multiple of ``every``)."""
+        if self.appended % self.every == 0:
+            self._kept.append(item)
+            self._latest = []
+            if len(self._kept) >= self.capacity:
+                self._kept = self._kept[::2]
+                self.every *= 2
+                if (self.appended % self.every) != 0:  # the newest was just dropped
+                    self._latest = [item]
+        else:
+            self._latest = [item]
+        self.appended += 1
+
+    def _items(self) -> list[T]:
+        return self._kept + self._latest if self._latest else self._kept
+
+    def __len__(self) -> int:
+        return len(self._kept) + len(self._latest)
+
+    @overload
+    def __getitem__(self, i: int) -> T: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[T]: ...
+
+    def __getitem__(self, i: int | slice) -> T | list[T]:
+        return self._items()[i]
+
+    def __iter__(self) -> Iterator[T]:
+        return iter(self._items())
 
 
 class VideoOut:
@@ -101,7 +153,7 @@ def plot_top_view(path: Path, truth_frames, exhibits, room_m: tuple[float, float
     return save_figure(fig, path)
 
 
-def plot_joints(path: Path, joints: list[tuple[float, dict[str, float]]]) -> Path:
+def plot_joints(path: Path, joints: Sequence[tuple[float, dict[str, float]]]) -> Path:
     """The gaze joints over time, yaw above pitch (one eye stands for both)."""
     from app.plots import plt, save_figure
 
@@ -125,7 +177,7 @@ def plot_joints(path: Path, joints: list[tuple[float, dict[str, float]]]) -> Pat
 
 def summary(duration_s: float, counts, log, loop_summary: dict) -> dict:
     """The run's figures, rounded so that the same run gives the same bytes."""
-    metrics = tracking_metrics(log.truth_frames) if log.truth_frames else None
+    metrics = log.tracking.result() if log.tracking.frames else None
     shares = attention_share(log.focus, end_s=duration_s) if log.focus else {}
     latency = {name: round((log.first_eye_command[name] - t0) * 1e3, 1)
                for name, t0 in sorted(log.first_visible.items())

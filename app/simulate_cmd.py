@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
+import signal
 import sys
 from pathlib import Path
 
@@ -27,22 +29,60 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-class Progress:
-    """A one-line progress bar on stderr (only when stderr is a terminal or asked for)."""
+def rss_kib() -> int:
+    """The process's resident set now, in KiB (from /proc; the peak where there is none)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            pages = int(f.read().split()[1])
+        return pages * resource.getpagesize() // 1024
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
-    def __init__(self, enabled: bool) -> None:
+
+class Progress:
+    """A one-line progress bar on stderr (only when stderr is a terminal or asked for), and
+    the resident set sampled at every tenth of the run (always), to show memory stays flat.
+
+    ``total_s``: the run's length, which may exceed the world's (a repeating world); it
+    overrides the total the simulation reports.
+    """
+
+    def __init__(self, enabled: bool, total_s: float | None = None) -> None:
         self.enabled = enabled
+        self.total_s = total_s
         self._last = -1
+        self.rss_kib: dict[int, int] = {}  # percent of the run (10, 20, ...) -> RSS then
 
     def __call__(self, t_s: float, total_s: float) -> None:
-        if not self.enabled or total_s <= 0:
+        total_s = self.total_s if self.total_s is not None else total_s
+        if total_s <= 0:
             return
         pct = min(100, int(100 * t_s / total_s))
-        if pct != self._last:
-            self._last = pct
+        if pct == self._last:
+            return
+        self._last = pct
+        tenth = pct // 10 * 10  # the first call in each tenth samples (calls may skip a pct)
+        if tenth > 0 and tenth not in self.rss_kib:
+            self.rss_kib[tenth] = rss_kib()
+        if self.enabled:
             bar = "#" * (pct // 4)
-            sys.stderr.write(f"\rsimulate [{bar:<25}] {pct:3d}% {t_s:6.1f}/{total_s:.0f} s")
+            mib = self.rss_kib[max(self.rss_kib)] / 1024 if self.rss_kib else rss_kib() / 1024
+            sys.stderr.write(f"\rsimulate [{bar:<25}] {pct:3d}% {t_s:6.1f}/{total_s:.0f} s"
+                             f"  RSS {mib:.0f} MiB")
             sys.stderr.flush()
+
+    def memory_line(self) -> str:
+        """Peak RSS (ru_maxrss, the whole command) and the resident set during the run: at
+        its first and last tenth sampled, and their difference (the growth)."""
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+        line = f"memory: peak RSS {peak / 1024:.1f} MiB ({peak} KiB)"
+        if len(self.rss_kib) >= 2:
+            (p0, first), (p1, last) = min(self.rss_kib.items()), max(self.rss_kib.items())
+            line += (f"; RSS {first / 1024:.1f} MiB at {p0} % of the run, {last / 1024:.1f} "
+                     f"MiB at {p1} %: growth {(last - first) / 1024:+.1f} MiB (by tenth: "
+                     + " ".join(f"{v / 1024:.0f}" for _, v in sorted(self.rss_kib.items()))
+                     + ")")
+        return line
 
     def done(self) -> None:
         if self.enabled and self._last >= 0:
@@ -66,17 +106,17 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         spec = load_world(args.scenario)
     except ConfigError as err:
         raise UserError(err.line().removeprefix("config error: ")) from None
-    world = World(spec)
     seed = spec.seed if args.seed is None else args.seed
-    duration = spec.duration_s if args.duration is None else min(args.duration, spec.duration_s)
+    duration = spec.duration_s if args.duration is None else args.duration
     if duration <= 0:
         raise UserError("--duration must be positive")
+    world = World(spec, repeat=duration > spec.duration_s)  # longer runs play it again
     out = out_dir(args.out)
     video = None
     if not args.no_video:
         w, h = cfg.cameras[0].resolution_px
         video = VideoOut(out / "cameras.mp4", w, h, 25.0)
-    progress = Progress(sys.stderr.isatty())
+    progress = Progress(sys.stderr.isatty(), total_s=duration)
     sim = None
 
     def on_frames(t_s, results, decision) -> None:
@@ -95,14 +135,30 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
             raise UserError(f"--record {args.record}: cannot write: {exc.strerror}") from None
     sim = Simulation(cfg, world, seed, on_frames=on_frames, progress=progress,
                      recorder=recorder)
+    stopped_by: list[signal.Signals] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        """Ctrl-C or SIGTERM: end the run after its cycle, to neutral, with the outputs."""
+        stopped_by.append(signal.Signals(signum))
+        sim.stop()
+
+    handlers = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         stats = sim.run(duration)
     finally:
+        for s, old in handlers.items():
+            signal.signal(s, signal.SIG_DFL if old is None else old)
         progress.done()
         if video is not None:
             video.close()
         if recorder is not None:
             recorder.close()
+    status = 0
+    if stopped_by:  # the outputs cover the simulated part; SIGINT exits 130, as Ctrl-C does
+        duration = min(duration, stats.cycles * cfg.control_period_s)
+        status = 128 + signal.SIGINT if stopped_by[0] == signal.SIGINT else 0
+        print(f"simulate: stopped by {stopped_by[0].name} after {duration:g} s; "
+              + stats.line(), file=sys.stderr, flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary())
     files = [write_json(out / "summary.json", data)]
     exhibits = world.exhibits(cfg.exhibits)
@@ -115,10 +171,13 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         files.append(Path(args.record))
     if args.json:
         print(json.dumps(data, indent=2))
+        print(progress.memory_line(), file=sys.stderr)  # stdout is the summary alone
     else:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in data["attention_share"].items())
-        print(f"simulated {duration:g} s of {spec.name}: {data['frames']} frames, "
+        again = f" (played {duration / spec.duration_s:.3g} times)" if world.repeat else ""
+        print(f"simulated {duration:g} s of {spec.name}{again}: {data['frames']} frames, "
               f"{data['detections']} detections, {data['id_switches']} id switches, position "
               f"RMSE {data['position_rmse_m']} m; attention: {shares}")
         print(f"wrote {len(files)} files to {out}/: " + ", ".join(Path(f).name for f in files))
-    return 0
+        print(progress.memory_line())
+    return status

@@ -20,8 +20,10 @@ import numpy as np
 from app.attention_drive import AttentionDrive
 from app.pipeline import FrameResult, Pipeline
 from app.render import project_face, render
+from app.sim_outputs import ThinnedSeries
 from app.world import World
 from app.world_audio import WorldAudio
+from attention.metrics import ClearMot
 from attention.metrics import Frame as TruthFrame
 from config import RobotConfig
 from gaze.kinematics import camera_pose
@@ -32,21 +34,25 @@ from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
+from perception.detector_pool import DetectorPool
 from perception.microphone import AudioBlock
 from perception.sound_bearing import microphone_frame
 
 
 @dataclass
 class SimLog:
-    """What a run leaves for its outputs: sampled truth and belief, joints, focus, frames."""
+    """What a run leaves for its outputs, bounded however long it runs: CLEAR MOT counted as
+    it goes, truth, belief and joints thinned for the plots, the focus as run lengths."""
 
-    truth_frames: list[TruthFrame] = field(default_factory=list)
-    joints: list[tuple[float, dict[str, float]]] = field(default_factory=list)
-    focus: list[tuple[float, str | None]] = field(default_factory=list)
+    tracking: ClearMot = field(default_factory=ClearMot)  # over every decision's frame
+    truth_frames: ThinnedSeries[TruthFrame] = field(default_factory=ThinnedSeries)
+    joints: ThinnedSeries[tuple[float, dict[str, float]]] = field(
+        default_factory=ThinnedSeries)
+    focus: list[tuple[float, str | None]] = field(default_factory=list)  # when it changed
     first_visible: dict[str, float] = field(default_factory=dict)
     first_eye_command: dict[str, float] = field(default_factory=dict)
     utterances: list[tuple[float, str]] = field(default_factory=list)
-    commands: list[tuple[float, dict[str, float]]] = field(default_factory=list)
+    command_peak_rad: dict[str, float] = field(default_factory=dict)  # max |gaze command|
 
 
 class Simulation:
@@ -76,6 +82,7 @@ class Simulation:
         self.progress = progress
         self.recorder = recorder  # an app.robot_log.LogWriter, or None
         self.log = SimLog()
+        self.detectors = DetectorPool(cfg, workers=len(cfg.cameras))
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
 
@@ -94,7 +101,7 @@ class Simulation:
             self._audio_t += self.audio_block_s
         if state.cycle % self.camera_every == 0:  # ... before the frames taken now
             self._cameras(t, angles, people)
-        if state.cycle % self.decide_every == 0:
+        if state.cycle % self.decide_every == 0 or self.pipeline.new_person:
             decision = self.pipeline.decide(t)
             self.drive.set_decision(decision)
             if decision.utterance is not None:
@@ -103,20 +110,24 @@ class Simulation:
         return self.drive(state)
 
     def _cameras(self, t: float, angles, people) -> None:
+        """Render both cameras from the eyes' pose now, find their faces side by side on the
+        detector pool, and give them to the pipeline (and the video, and the log)."""
         frames = []
+        found = []
         for cam in self.cfg.cameras:
             pose = camera_pose(self.cfg.kinematics, cam, angles)
             image = render(self.models[cam.name], pose, people, self.rng)
             frames.append(Frame(cam.name, t, self.pipeline.counts.frames, image))
+            found.append(self.detectors.submit(cam.name, image))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         self.models[cam.name], pose, person.position_m,
                         person.face_width_m) is not None:
                     self.log.first_visible[person.name] = t
-        results = self.pipeline.frames(t, frames)
         if self.recorder is not None:
             for frame in frames:
                 self.recorder.image(frame.camera, t, frame.image)
+        results = self.pipeline.frames(t, frames, [f.result()[1] for f in found])
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
@@ -132,7 +143,9 @@ class Simulation:
         truth = {p.name: p.position_m for p in people}
         est = {e.track_id: e.position_m for e in self.pipeline.persons(t)
                if e.status != "tentative"}
-        self.log.truth_frames.append(TruthFrame(t, truth, est))
+        frame = TruthFrame(t, truth, est)
+        self.log.tracking.add(frame)
+        self.log.truth_frames.append(frame)
         self.log.joints.append((t, {n: readings[n] for n in self.drive.gaze.actuators}))
         if self.recorder is not None:
             self.recorder.joints(t, list(readings), list(readings.values()))
@@ -150,7 +163,9 @@ class Simulation:
                     else self.pipeline.decision.utterance.text})
         sent = self.drive.last  # the gaze command the drive computed last
         if sent is not None:
-            self.log.commands.append((t, dict(zip(sent.actuators, sent.targets_rad))))
+            peak = self.log.command_peak_rad
+            for name, value in zip(sent.actuators, sent.targets_rad):
+                peak[name] = max(peak.get(name, 0.0), abs(value))
         decision = self.pipeline.decision
         who = None
         if decision is not None and decision.gaze.track_id is not None:
@@ -158,14 +173,27 @@ class Simulation:
             who = min(truth, key=lambda k: math.dist(truth[k], pos)) if truth else None
             if who is not None and who not in self.log.first_eye_command:
                 self.log.first_eye_command[who] = t
-        self.log.focus.append((t, who))
+        if not self.log.focus or self.log.focus[-1][1] != who:  # a run of one focus: one entry
+            self.log.focus.append((t, who))
         if self.progress is not None:
             self.progress(t, self.world.spec.duration_s)
 
     # --- the run ----------------------------------------------------------------------------
 
+    _loop: ControlLoop | None = None  # the running loop, for stop()
+    _stopping = False  # stop() was called: a run ends (or does not start) at once
+
+    def stop(self) -> None:
+        """Ask the run to end after its current cycle, walking the robot to neutral; safe
+        from a signal handler or another thread, and before ``run`` (which then ends at once)."""
+        self._stopping = True
+        loop = self._loop
+        if loop is not None:
+            loop.stop()
+
     def run(self, duration_s: float | None = None):
-        """Run the world (or ``duration_s`` of it); returns the loop's statistics."""
+        """Run the world (or ``duration_s`` of it, or until ``stop()``); returns the loop's
+        statistics. The log, if recording, ends with the posture the robot was left in."""
         duration = self.world.spec.duration_s if duration_s is None else duration_s
         threads = cv2.getNumThreads()
         cv2.setNumThreads(1)  # OpenCV's threaded DNN sums in varying order: not reproducible
@@ -176,10 +204,17 @@ class Simulation:
             link = SerialLink(self.table, replace(self.cfg.board, port=emulator.port))
             loop = ControlLoop(link, self.table, self.clock, self.period, self._cycle,
                                reply_wait_s=2.0, first_status_wait_s=5.0)
+            self._loop = loop
+            if self._stopping:  # stopped before the loop existed
+                loop.stop()
             self.clock.advance(0.1)  # a silent host: the board starts reporting by itself
             self._audio_t = self.clock.now()
-            stats = loop.run(cycles=int(round(duration / self.period)))
+            stats = loop.run(cycles=int(round(duration / self.period)))  # then to neutral
+            if self.recorder is not None and loop.status is not None:
+                self.recorder.joints(self.clock.now(), list(self.table.names),
+                                     list(loop.status.positions_rad))
         finally:
+            self._loop = None
             emulator.stop()
             cv2.setNumThreads(threads)
         return stats

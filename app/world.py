@@ -3,7 +3,9 @@
 A scenario is a YAML file validated into frozen records (``WorldSpec``, ``PersonSpec``) with
 ``config.validate.build``, so a mistake names its file and key path like a config mistake.
 ``World`` answers where everybody is and who speaks at a time ``t_s`` (seconds from the start
-of the simulation); it is pure (no clock), so the runtime's virtual clock drives it.
+of the simulation); it is pure (no clock), so the runtime's virtual clock drives it. A world
+made with ``repeat=True`` plays its scenario over and over (time ``t_s`` is read as ``t_s`` mod
+the duration), so a run may be longer than the scenario.
 
 Positions are in the global frame (x forward, y left, z up at the robot's feet); a person's
 position is the centre of the face, so ``z`` is the face height.
@@ -12,6 +14,7 @@ position is the centre of the face, so ``z`` is the face height.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -144,15 +147,27 @@ def speaking_at(spec: PersonSpec, t_s: float) -> bool:
 
 
 class World:
-    """Where the scenario's people are and who speaks, at any time (pure, no clock)."""
+    """Where the scenario's people are and who speaks, at any time (pure, no clock).
 
-    def __init__(self, spec: WorldSpec) -> None:
+    ``repeat``: play the scenario again every ``duration_s`` (positions, speech and the voices
+    heard all follow ``scenario_time``), for runs longer than the scenario; without it the
+    people hold their last positions and fall silent after the end.
+    """
+
+    def __init__(self, spec: WorldSpec, repeat: bool = False) -> None:
         self.spec = spec
+        self.repeat = repeat
         self._times = [[w[0] for w in p.path] for p in spec.people]
 
     @property
     def duration_s(self) -> float:
         return self.spec.duration_s
+
+    def scenario_time(self, t_s: float) -> float:
+        """The scenario's time at run time ``t_s``: ``t_s`` itself, or when repeating
+        ``fmod(t_s, duration_s)``, which is exact and leaves times within the first period
+        (and before the start) as they are."""
+        return math.fmod(t_s, self.spec.duration_s) if self.repeat else t_s
 
     def exhibits(self, default: tuple[Exhibit, ...]) -> tuple[Exhibit, ...]:
         """The scenario's exhibits, or ``default`` (the robot config's) if it names none."""
@@ -160,10 +175,12 @@ class World:
 
     def position_at(self, index: int, t_s: float) -> Vec3:
         """Face centre of person ``index`` at ``t_s``."""
-        return _interpolate(self.spec.people[index].path, self._times[index], t_s)
+        return _interpolate(self.spec.people[index].path, self._times[index],
+                            self.scenario_time(t_s))
 
     def people_at(self, t_s: float) -> tuple[PersonState, ...]:
         """Everybody at ``t_s``, in the scenario's order."""
+        t_s = self.scenario_time(t_s)
         return tuple(
             PersonState(p.name, _interpolate(p.path, times, t_s), speaking_at(p, t_s),
                         p.face_width_m, p.skin)

@@ -7,7 +7,10 @@ time ``t`` what the mouth said at ``t - |p - m| / c``, attenuated as 1 / |p - m|
 fractional delay is read from the voice by 4-point (cubic Lagrange) interpolation, so the
 time difference between the microphones, which gives the direction, is exact to well below
 a sample. Room noise is white, independent per channel, at the world's level (dBFS RMS), and
-seeded by the block's first sample index, so the same ``t0_s`` gives the same noise.
+seeded by the block's first sample index, so the same ``t0_s`` gives the same noise. In a
+repeating world (``World(spec, repeat=True)``) the voices and their gates are read at the
+scenario's time, so every period sounds the same, while the noise stays seeded by the run's
+time and never repeats.
 
 No reverberation is simulated: the room is anechoic apart from the noise.
 """
@@ -27,6 +30,7 @@ VOICE_GAIN_AT_1M = 0.6  # the voice's peak amplitude at 1 m (speech_like peaks a
 MIN_DISTANCE_M = 0.3  # 1 / r is capped here (a mouth right at the microphone)
 FADE_S = 0.02  # speaking intervals fade in and out over this long
 _MARGIN_S = 1.0  # voices run this much past the world's end
+_TRAVEL_S = 0.1  # sound takes less than this across the room
 
 
 def _lagrange4(signal: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -104,11 +108,15 @@ class WorldAudio:
         t_end = t0_s + n / self.fs
         ramp = np.arange(n) / max(n, 1)
         out = np.zeros((n, 2))
+        w0 = self.world.scenario_time(t0_s)  # t0_s itself unless the world repeats
+        w1 = w0 + n / self.fs
+        near_wrap = self.world.repeat and (w1 >= self.world.duration_s or
+                                           (w0 < _TRAVEL_S <= t0_s))
         for i, spec in enumerate(self.world.spec.people):
             if not spec.speaking:
                 continue
             first, last = min(s for s, _ in spec.speaking), max(e for _, e in spec.speaking)
-            if t_end < first or t0_s > last + 0.1:  # sound takes < 0.1 s across the room
+            if not near_wrap and (w1 < first or w0 > last + _TRAVEL_S):
                 continue
             p0 = np.asarray(self.world.position_at(i, t0_s))
             p1 = np.asarray(self.world.position_at(i, t_end))
@@ -117,6 +125,8 @@ class WorldAudio:
                 d0, d1 = np.linalg.norm(p0 - mic), np.linalg.norm(p1 - mic)
                 dist = d0 + (d1 - d0) * ramp  # people move little within a block
                 emitted = t - dist / SPEED_OF_SOUND_M_S
+                if self.world.repeat:
+                    emitted = np.fmod(emitted, self.world.duration_s)  # as scenario_time
                 gain = _gate(spec, emitted) / np.maximum(dist, MIN_DISTANCE_M)
                 if not gain.any():
                     continue

@@ -67,6 +67,8 @@ class Arbiter:
         self._explained: dict[str, float] = {}
         self._requested: str | None = None
         self._started = False
+        # (stamp, track id or None) each time the gaze moves to another person or to none:
+        # run lengths, so it grows with the changes, not with the steps
         self.focus_log: list[tuple[float, int | None]] = []
 
     # --- requests -------------------------------------------------------------------------
@@ -115,7 +117,7 @@ class Arbiter:
             ex = self.explaining
             gaze = GazeTarget(t_s, ex.exhibit.position_m, "exhibit", ex.exhibit.name, "explain")
             pointing = PointingTarget(t_s, ex.exhibit.position_m, ex.exhibit.name, ex.arm)
-            self.focus_log.append((t_s, None))
+            self._log_focus(t_s, None)
             return Decision(gaze, pointing, utterance, self.focus)
         self._choose_focus(t_s, people)
         target_id, reason = self.focus, "focus"
@@ -129,14 +131,19 @@ class Arbiter:
                 target_id, reason = glance, "glance"
         if target_id is None:
             ahead = (self.head_m[0] + 2.0, self.head_m[1], self.head_m[2])
-            self.focus_log.append((t_s, None))
+            self._log_focus(t_s, None)
             return Decision(GazeTarget(t_s, ahead, "idle", "", "nobody"), None, utterance, None)
         self.last_attended[target_id] = t_s
         person = people[target_id]
-        self.focus_log.append((t_s, target_id))
+        self._log_focus(t_s, target_id)
         gaze = GazeTarget(t_s, tuple(person.position_m), "person", str(target_id), reason,
                           target_id)  # type: ignore[arg-type]
         return Decision(gaze, None, utterance, self.focus)
+
+    def _log_focus(self, t_s: float, track_id: int | None) -> None:
+        """Log the gaze's person (None: nobody or an exhibit) if it differs from the last."""
+        if not self.focus_log or self.focus_log[-1][1] != track_id:
+            self.focus_log.append((t_s, track_id))
 
     def _choose_focus(self, t_s: float, people: dict[int, PersonLike]) -> None:
         if self.focus is not None and self.focus not in people:

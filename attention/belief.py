@@ -215,12 +215,37 @@ class Belief:
         return tr
 
     def _promote(self, tr: Track) -> bool:
-        """Confirm a tentative track with M hits in its window; True if it was."""
-        if tr.status == "tentative" and sum(tr.chances) >= self.settings.confirm_hits:
+        """Confirm a tentative track with M hits in its window (fewer when it is far from
+        every other track: then it cannot be one of them); True if it was."""
+        if tr.status != "tentative":
+            return False
+        need = self.settings.confirm_hits
+        if self._isolated(tr):
+            need = min(need, self.settings.confirm_hits_isolated)
+        if sum(tr.chances) >= need:
             tr.status = "confirmed"
             self.counts["confirmed"] += 1
             return True
         return False
+
+    def _isolated(self, tr: Track) -> bool:
+        """Whether every other track is farther than ``isolation_m`` from ``tr`` and outside
+        the face gate of both uncertainties (a lost track's grown one covers more ground)."""
+        gap2 = self.settings.isolation_m ** 2
+        pos = tr.kf.x[:3]
+        for other in self._tracks:
+            if other is tr:
+                continue
+            d = other.kf.x[:3] - pos
+            if float(d @ d) <= gap2:
+                return False
+            try:
+                if float(d @ np.linalg.solve(other.kf.P[:3, :3] + tr.kf.P[:3, :3], d)) \
+                        <= self.gates.face:
+                    return False
+            except np.linalg.LinAlgError:
+                return False
+        return True
 
     def _reacquire(self, new: Track, stamp_s: float, hit: set[int]) -> Track | None:
         """A newly confirmed track that agrees (Mahalanobis, 3 dof) with an older confirmed

@@ -4,7 +4,8 @@ Matching follows CLEAR MOT (Bernardin and Stiefelhagen 2008): in each frame a pe
 the track it was matched to before if that track is still within ``max_distance_m``; the rest
 are matched by a global assignment on distance. An identity switch is a person matched to a
 different track than at its previous match. MOTA = 1 - (misses + false positives + identity
-switches) / ground-truth objects, summed over frames. All functions are pure.
+switches) / ground-truth objects, summed over frames. All functions are pure; ``ClearMot``
+counts the same frame by frame, for runs too long to keep their frames.
 """
 
 from __future__ import annotations
@@ -60,11 +61,25 @@ def _dist(a: Sequence[float], b: Sequence[float]) -> float:
     return math.dist(a, b)
 
 
-def match_frames(frames: Sequence[Frame], max_distance_m: float = 1.0) -> list[FrameMatch]:
-    """Per-frame CLEAR MOT correspondences between persons and tracks."""
-    last: dict[Hashable, int] = {}  # person -> track at its latest match
-    out: list[FrameMatch] = []
-    for f in frames:
+class ClearMot:
+    """CLEAR MOT taken one frame at a time (``add``), so a run of any length needs no list of
+    its frames; ``match_frames`` and ``tracking_metrics`` are this over a sequence."""
+
+    def __init__(self, max_distance_m: float = 1.0) -> None:
+        self.max_distance_m = max_distance_m
+        self._last: dict[Hashable, int] = {}  # person -> track at its latest match
+        self.frames = 0
+        self.truth_objects = 0
+        self.matches = 0
+        self.misses = 0
+        self.false_positives = 0
+        self.id_switches = 0
+        self._sq_sum = 0.0  # squared distances of the matched pairs, summed in frame order
+
+    def add(self, f: Frame) -> FrameMatch:
+        """Match frame ``f`` (after the frames added before it) and count it."""
+        max_d = self.max_distance_m
+        last = self._last
         pairs: list[tuple[Hashable, int, float]] = []
         free_truth = dict(f.truth)
         free_est = dict(f.estimates)
@@ -72,39 +87,54 @@ def match_frames(frames: Sequence[Frame], max_distance_m: float = 1.0) -> list[F
             tid = last.get(person)
             if tid is not None and tid in free_est:
                 d = _dist(pos, free_est[tid])
-                if d <= max_distance_m:
+                if d <= max_d:
                     pairs.append((person, tid, d))
                     del free_truth[person]
                     del free_est[tid]
         if free_truth and free_est:
             people, tids = list(free_truth), list(free_est)
             cost = np.array([[_dist(free_truth[p], free_est[t]) for t in tids] for p in people])
-            big = np.where(cost <= max_distance_m, cost, 1e9)
+            big = np.where(cost <= max_d, cost, 1e9)
             for i, j in zip(*linear_sum_assignment(big)):
-                if cost[i, j] <= max_distance_m:
+                if cost[i, j] <= max_d:
                     pairs.append((people[i], tids[j], float(cost[i, j])))
         switches = 0
-        for person, tid, _ in pairs:
+        for person, tid, d in pairs:
             if person in last and last[person] != tid:
                 switches += 1
             last[person] = tid
-        out.append(FrameMatch(f.t_s, tuple(pairs), len(f.truth) - len(pairs),
-                              len(f.estimates) - len(pairs), switches))
-    return out
+            self._sq_sum += d * d
+        match = FrameMatch(f.t_s, tuple(pairs), len(f.truth) - len(pairs),
+                           len(f.estimates) - len(pairs), switches)
+        self.frames += 1
+        self.truth_objects += len(f.truth)
+        self.matches += len(pairs)
+        self.misses += match.misses
+        self.false_positives += match.false_positives
+        self.id_switches += switches
+        return match
+
+    def result(self) -> TrackingMetrics:
+        """The counts so far with RMSE (nan without matches) and MOTA (nan without truth)."""
+        rmse = math.sqrt(self._sq_sum / self.matches) if self.matches else math.nan
+        errors = self.misses + self.false_positives + self.id_switches
+        mota = 1.0 - errors / self.truth_objects if self.truth_objects else math.nan
+        return TrackingMetrics(self.frames, self.truth_objects, self.matches, self.misses,
+                               self.false_positives, self.id_switches, rmse, mota)
+
+
+def match_frames(frames: Sequence[Frame], max_distance_m: float = 1.0) -> list[FrameMatch]:
+    """Per-frame CLEAR MOT correspondences between persons and tracks."""
+    acc = ClearMot(max_distance_m)
+    return [acc.add(f) for f in frames]
 
 
 def tracking_metrics(frames: Sequence[Frame], max_distance_m: float = 1.0) -> TrackingMetrics:
     """Matches, misses, false positives, identity switches, RMSE and MOTA of a run."""
-    matches = match_frames(frames, max_distance_m)
-    n_truth = sum(len(f.truth) for f in frames)
-    n_match = sum(len(m.pairs) for m in matches)
-    misses = sum(m.misses for m in matches)
-    fps = sum(m.false_positives for m in matches)
-    switches = sum(m.id_switches for m in matches)
-    sq = [d * d for m in matches for _, _, d in m.pairs]
-    rmse = math.sqrt(sum(sq) / len(sq)) if sq else math.nan
-    mota = 1.0 - (misses + fps + switches) / n_truth if n_truth else math.nan
-    return TrackingMetrics(len(frames), n_truth, n_match, misses, fps, switches, rmse, mota)
+    acc = ClearMot(max_distance_m)
+    for f in frames:
+        acc.add(f)
+    return acc.result()
 
 
 def id_switches(frames: Sequence[Frame], max_distance_m: float = 1.0) -> int:
@@ -126,7 +156,8 @@ def attention_share(focus_log: Sequence[tuple[float, Hashable | None]],
                     end_s: float | None = None) -> dict[Hashable | None, float]:
     """Share of time each focus (a person, an exhibit or None) held, from the log's first
     stamp to ``end_s`` (default: the last stamp). An entry holds until the next one; the
-    log is read in stamp order. Shares sum to 1 (empty dict if no time passed)."""
+    log is read in stamp order, so a run-length log (an entry only when the focus changes)
+    gives the same shares, given ``end_s``. Shares sum to 1 (empty dict if no time passed)."""
     log = sorted(focus_log, key=lambda e: e[0])
     if not log:
         return {}

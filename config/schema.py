@@ -268,6 +268,8 @@ class Belief:
     gate_probability: float = field(0.99, gt=0, lt=1)  # chi-square gate of the association
     confirm_hits: int = field(3, ge=1)  # M of N: hits needed ...
     confirm_window: int = field(5, ge=1)  # ... among the last N chances to be seen
+    confirm_hits_isolated: int = field(2, ge=1)  # hits enough far from every other track
+    isolation_m: float = field(1.0, gt=0)  # ... that is, farther than this from them
     lost_misses: int = field(5, ge=1)  # misses in view before a confirmed track is lost
     delete_misses: int = field(15, ge=1)  # misses in view before a track is deleted
     delete_sigma_m: float = field(2.5, gt=0)  # out of view: deleted when this uncertain

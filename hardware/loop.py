@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +40,15 @@ class LoopState:
 Controller = Callable[[LoopState], "JointCommand | None"]
 
 
-def _ms_stats(samples: list[float]) -> dict[str, float]:
+STATS_WINDOW = 1 << 15  # timing samples kept per series: the latest 6.5 min at 12 ms
+
+
+def _window() -> deque[float]:
+    """A timing series holding the latest STATS_WINDOW samples, so a long run stays bounded."""
+    return deque(maxlen=STATS_WINDOW)
+
+
+def _ms_stats(samples: Sequence[float]) -> dict[str, float]:
     if not samples:
         return {"p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan}
     arr = np.asarray(samples) * 1e3
@@ -56,9 +65,10 @@ class LoopStats:
     controller_errors: int = 0
     reconnects: int = 0
     link_down_cycles: int = 0
-    lateness_s: list[float] = field(default_factory=list)
-    work_s: list[float] = field(default_factory=list)
-    round_trip_s: list[float] = field(default_factory=list)
+    # per-cycle timings for the percentiles: the latest STATS_WINDOW of each
+    lateness_s: deque[float] = field(default_factory=_window)
+    work_s: deque[float] = field(default_factory=_window)
+    round_trip_s: deque[float] = field(default_factory=_window)
     bytes_sent: int = 0
     link_counts: dict[str, int] = field(default_factory=dict)
     safety_counts: dict[str, int] = field(default_factory=dict)

@@ -89,7 +89,10 @@ class VideoCaptureSource(FrameSource):
         self._ended = False
 
     def _open_capture(self) -> cv2.VideoCapture | None:
-        cap = self.opener(self.device)
+        try:
+            cap = self.opener(self.device)
+        except Exception:  # a backend may raise (cv2.error) instead of returning a closed one
+            return None
         if not cap.isOpened():
             cap.release()
             return None
@@ -117,7 +120,10 @@ class VideoCaptureSource(FrameSource):
             cap = self._cap
             if fps and fps > 0:
                 self.clock.sleep_until(start + index / fps)
-            ok, image = (False, None) if cap is None else cap.read()
+            try:
+                ok, image = (False, None) if cap is None else cap.read()
+            except Exception:  # a device erroring out is a device gone: reopen it, not die
+                ok, image = False, None
             stamp = self.clock.now()
             if ok:
                 backoff = self.reopen_min_s

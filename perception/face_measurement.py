@@ -66,9 +66,13 @@ class FacePerception:
     def measure_frame(self, frame: Frame) -> tuple[list[Detection], list[FaceMeasurement]]:
         """Detections in ``frame`` and their measurements with the pose at its stamp."""
         dets = self.detector.detect(frame.image)
+        return dets, self.measurements(frame, dets)
+
+    def measurements(self, frame: Frame, dets: list[Detection]) -> list[FaceMeasurement]:
+        """``dets`` found in ``frame`` (here or on a detector pool) as measurements."""
         if not dets:
-            return dets, []
+            return []
         pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
         out = [measure(d, self.model, pose.rotation, pose.position_m, self.cfg.faces,
                        self.camera.name, frame.stamp_s) for d in dets]
-        return dets, out
+        return out

@@ -160,7 +160,7 @@ def test_process_noise_does_not_depend_on_the_step_split(dt1: float, dt2: float)
 # --- life cycle ------------------------------------------------------------------------
 
 def test_new_track_is_tentative_then_confirmed_with_m_of_n() -> None:
-    s = dataclasses.replace(SETTINGS, confirm_hits=3, confirm_window=5)
+    s = dataclasses.replace(SETTINGS, confirm_hits=3, confirm_window=5, confirm_hits_isolated=3)
     b = Belief(s)
     see(b, AHEAD, 0.0)
     assert [p.status for p in b.persons(0.0)] == ["tentative"]
@@ -172,6 +172,25 @@ def test_new_track_is_tentative_then_confirmed_with_m_of_n() -> None:
     (p,) = b.persons(4 * DT)
     assert p.status == "confirmed" and p.track_id == 1
     assert p.first_seen_s == 0.0 and p.last_seen_s == 4 * DT
+
+
+def test_a_face_far_from_everyone_confirms_sooner_than_one_beside_a_track() -> None:
+    s = dataclasses.replace(SETTINGS, confirm_hits=3, confirm_window=5, confirm_hits_isolated=2)
+    b = Belief(s)
+    see(b, AHEAD, 0.0)
+    see(b, AHEAD, DT)  # alone in the room: two hits confirm it (someone new, at once)
+    assert [p.status for p in b.persons(DT)] == ["confirmed"]
+    near = (AHEAD[0], AHEAD[1] + 0.5, AHEAD[2])  # a second face half a metre from the first
+    for k in (2, 3):
+        v = wide(k * DT, LOOK_UP)
+        b.update_faces(k * DT, [face(AHEAD, v.origin_m, k * DT),
+                                face(near, v.origin_m, k * DT)], [v])
+    by_status = sorted(p.status for p in b.persons(3 * DT))
+    assert by_status == ["confirmed", "tentative"]  # it might be the first one: 3 hits
+    v = wide(4 * DT, LOOK_UP)
+    b.update_faces(4 * DT, [face(AHEAD, v.origin_m, 4 * DT), face(near, v.origin_m, 4 * DT)],
+                   [v])
+    assert sorted(p.status for p in b.persons(4 * DT)) == ["confirmed", "confirmed"]
 
 
 def test_tentative_track_dies_once_m_of_n_is_out_of_reach() -> None:

@@ -131,6 +131,8 @@ def test_bench_replay_json(capsys) -> None:
     assert main(["bench", "replay", "--log-seconds", "1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["frames"] > 20 and data["realtime_factor"] > 0 and data["log_bytes"] > 10_000
+    assert data["same_result_with_one_worker"]  # the detector threads change nothing
+    assert data["cpu_s_per_log_s"] > 0 and data["bound_realtime_factor"] > 0
 
 
 def test_bench_latency_json(capsys) -> None:

@@ -50,8 +50,8 @@ def test_haar_fallback_finds_the_frontal_face(cfg: RobotConfig) -> None:
 
 def test_narrow_camera_ignores_small_faces_and_runs_smaller(cfg: RobotConfig) -> None:
     narrow = make_detector(cfg.faces, cfg.camera("narrow"))
-    assert isinstance(narrow, YuNetDetector) and narrow.scale == 0.5
-    frame, _ = placed_face("astronaut", 30, 765, 582, np.random.default_rng(1), _photo("coffee"))
+    assert isinstance(narrow, YuNetDetector) and narrow.scale == pytest.approx(1 / 3)
+    frame, _ = placed_face("astronaut", 50, 765, 582, np.random.default_rng(1), _photo("coffee"))
     assert narrow.detect(frame) == []
     frame, _ = placed_face("astronaut", 120, 765, 582, np.random.default_rng(1),
                            _photo("coffee"))

@@ -17,7 +17,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.reader import breakup_chunk, make_reader
 from mcap.records import Chunk, Message
 
-from app.robot_log import MAGIC, LogError, LogMessage, LogReader, LogWriter
+from app.log_reader import LogReader
+from app.robot_log import MAGIC, LogError, LogMessage, LogWriter
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG_YAML = (ROOT / "config" / "robotinho.yaml").read_text()

@@ -65,7 +65,7 @@ def test_record_then_replay(media, tmp_path: Path) -> None:  # noqa: F811
     assert f"recorded to {log}" in proc.stdout
     for k, n in enumerate(table.neutral_rad):  # the robot held still
         assert positions[k] == pytest.approx(n, abs=0.02)
-    from app.robot_log import LogReader
+    from app.log_reader import LogReader
 
     reader = LogReader(log)
     topics = {m.topic for m in reader}

@@ -61,12 +61,12 @@ def test_joint_limits_hold_and_the_run_is_deterministic() -> None:
         for joint in getattr(cfg.gaze, axis).joints:
             for act in joint.actuators:
                 limits[act] = joint.limit_rad
-    assert runs[0].log.commands
-    for _, commands in runs[0].log.commands:
-        for name, value in commands.items():
-            assert abs(value) <= limits[name] + 1e-9
+    peaks = runs[0].log.command_peak_rad  # the largest |command| each actuator was sent
+    assert peaks
+    for name, value in peaks.items():
+        assert value <= limits[name] + 1e-9
     a, b = (r.log for r in runs)
-    assert a.joints == b.joints and a.focus == b.focus
+    assert list(a.joints) == list(b.joints) and a.focus == b.focus
     assert runs[0].pipeline.counts == runs[1].pipeline.counts
 
 
