@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from app.cli import build_parser
+from app.log_reader import LogReader
 from app.run_cmd import run
 from config import load_config
 from hardware.emulator import BoardEmulator
@@ -19,11 +20,6 @@ from hardware.joints import ActuatorTable
 from perception.microphone import write_wav
 from perception.signals import speech_like
 from tests.test_replay import media  # noqa: F401 - the fixture
-
-try:  # the reader is moving out of app.robot_log
-    from app.log_reader import LogReader
-except ImportError:
-    from app.robot_log import LogReader  # type: ignore[no-redef]
 
 pytest.importorskip("skimage")
 

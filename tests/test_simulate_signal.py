@@ -12,13 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from app.log_reader import LogReader
 from config import load_config
 from hardware.joints import ActuatorTable
-
-try:  # the reader is moving out of app.robot_log
-    from app.log_reader import LogReader
-except ImportError:
-    from app.robot_log import LogReader  # type: ignore[no-redef]
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLD_S = 60.0  # far longer than the test lets it run: only the signal ends it
