@@ -112,6 +112,9 @@ class Arbiter:
         # tentative tracks count once they speak: a voice, or the face found where it was
         people = {q.track_id: q for q in persons
                   if q.status in ("confirmed", "lost") or q.unseen_speaker or q.speaking}
+        if len(self.last_attended) > 2 * len(persons) + 16:  # forget the deleted tracks
+            alive = {q.track_id for q in persons}
+            self.last_attended = {i: t for i, t in self.last_attended.items() if i in alive}
         utterance = self._update_explaining(t_s)
         if self.explaining is not None:
             ex = self.explaining

@@ -150,3 +150,11 @@ def test_exhibits_are_explained_now_and_then() -> None:
 def test_nobody_looks_ahead() -> None:
     d = arbiter().step(0.0, [])
     assert d.gaze.kind == "idle" and d.gaze.position_m[0] > 1.0
+
+
+def test_people_who_came_and_went_are_forgotten() -> None:
+    arb = arbiter(glance_after_s=100.0)
+    for k in range(300):  # one passer-by after another, each looked at, then gone
+        run(arb, [replace(A, track_id=10 + k, first_seen_s=k * 0.4)], k * 0.4, (k + 1) * 0.4)
+    assert arb.focus == 309
+    assert len(arb.last_attended) <= 2 + 16  # bounded by the people present, not the past
