@@ -4,6 +4,7 @@ it from their own sources; it never reads a clock (every call carries its time).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from attention.arbiter import Arbiter
@@ -19,7 +20,7 @@ from perception.faces import Detection
 from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement
 from perception.microphone import AudioBlock
-from perception.sound_bearing import sound_measurement
+from perception.sound_bearing import axis_turn_rad, sound_measurement
 from perception.vad import VoiceActivityDetector
 
 
@@ -98,9 +99,12 @@ class Pipeline:
         if vad.voiced:
             self.counts.voiced_blocks += 1
             angles = self.history.at(block.centre_s)
+            # the tracker averages over its memory: a head turn in that time blurs it
+            turn = axis_turn_rad(self.cfg, self.history.at(block.centre_s - self.doa.memory_s),
+                                 angles)
             self.belief.update_sound(sound_measurement(
-                self.cfg, block.centre_s, est.cone_angle_rad, est.sigma_rad, est.confidence,
-                True, angles))
+                self.cfg, block.centre_s, est.cone_angle_rad, math.hypot(est.sigma_rad, turn),
+                est.confidence, True, angles))
         return vad.voiced
 
     def decide(self, t_s: float) -> Decision:

@@ -25,6 +25,8 @@ VERTICAL_NOISE_FRACTION = 0.15  # vertical acceleration and initial speed, relat
 ACCEL_CORRELATION_S = 0.25  # white acceleration: q = sigma_a^2 * this
 UNSEEN_HEIGHT_SIGMA_M = 0.25  # height uncertainty of a speaker heard but not seen
 MIN_COS_CONE = 0.2  # cone angles beyond ~78 deg: bearing sigma no longer grows
+COAST_AFTER_S = 0.3  # a track unseen this long is coasting ...
+COAST_VELOCITY_DECAY_S = 1.0  # ... and its velocity decays with this time constant
 LINEAR_BEARING_RAD = 0.03  # bearing innovations beyond this are iterated (IEKF)
 IEKF_ITERATIONS = 6
 _ENDFIRE = 1e-6  # floor of 1 - u^2 in the cone angle's derivative
@@ -268,6 +270,10 @@ class Track:
             return
         self.kf.F, self.kf.Q = model.matrices(dt)
         self.kf.predict()
+        if t_s - self.last_seen_s > COAST_AFTER_S:  # unseen: people stop, drift does not
+            x = self.kf.x.copy()
+            x[3:] *= math.exp(-dt / COAST_VELOCITY_DECAY_S)
+            self.kf.x = x
         self.t_s = t_s
 
     def reset_position(self, position_m: np.ndarray, position_cov: np.ndarray,

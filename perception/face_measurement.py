@@ -32,6 +32,15 @@ def face_range_m(model: CameraModel, det: Detection, face_width_m: float) -> flo
     return face_width_m / (2.0 * math.tan(alpha / 2.0))
 
 
+BORDER_PX = 2.0  # a box this close to the image's edge may be a face the edge cuts off
+BORDER_RANGE_SIGMA_FRACTION = 0.5  # such a face's range: this uncertain, relative
+
+
+def cut_by_border(det: Detection, model: CameraModel) -> bool:
+    """Whether the box reaches the image's left or right edge (its width then says little)."""
+    return det.x_px <= BORDER_PX or det.x_px + det.w_px >= model.width_px - BORDER_PX
+
+
 def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: np.ndarray,
             faces: Faces, camera: str, stamp_s: float) -> FaceMeasurement:
     """One detection as a FaceMeasurement for a camera at ``rotation``/``origin_m``."""
@@ -43,6 +52,8 @@ def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: 
     sigma_az = sigma_px / model.fx / max(math.cos(el), 0.1)
     sigma_el = sigma_px / model.fy
     rel = math.hypot(faces.face_width_sigma_m / faces.face_width_m, faces.box_sigma_fraction)
+    if cut_by_border(det, model):
+        rel = max(rel, BORDER_RANGE_SIGMA_FRACTION)  # a face cut off looks narrow: too far
     sigma_r = rng * rel
     cov = ((sigma_az**2, 0.0, 0.0), (0.0, sigma_el**2, 0.0), (0.0, 0.0, sigma_r**2))
     return FaceMeasurement(

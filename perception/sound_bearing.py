@@ -71,6 +71,14 @@ def sound_measurement(cfg: RobotConfig, block_stamp_s: float, cone_angle: float,
     )
 
 
+def axis_turn_rad(cfg: RobotConfig, angles_then: GazeAngles, angles_now: GazeAngles) -> float:
+    """How far (rad) the microphones' axis turned between two head poses: a direction
+    estimate averaged over that time is off by up to this much while the head turns."""
+    a0 = np.asarray(microphone_frame(cfg, angles_then)[1])
+    a1 = np.asarray(microphone_frame(cfg, angles_now)[1])
+    return math.acos(max(-1.0, min(1.0, float(a0 @ a1))))
+
+
 def predicted_cone_angle(position_m: Sequence[float], origin_m: Sequence[float],
                          axis_m: Sequence[float]) -> float:
     """The cone angle a source at ``position_m`` produces: asin(((p - o) . axis) / |p - o|)

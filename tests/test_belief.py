@@ -576,3 +576,16 @@ def test_random_streams_never_crash_or_corrupt_the_belief(stream, window: float)
     for p in b.persons(b.t_s + 1.0 if math.isfinite(b.t_s) else 1.0):
         np.linalg.cholesky(np.asarray(p.covariance))
         assert p.status in ("tentative", "confirmed", "lost")
+
+
+def test_an_unseen_track_slows_down_instead_of_drifting_away() -> None:
+    from attention.track import COAST_AFTER_S, MotionModel, Track
+
+    model = MotionModel(SETTINGS.accel_sigma_m_s2, SETTINGS.initial_speed_sigma_m_s)
+    tr = Track(1, 0.0, np.array(AHEAD), np.eye(3) * 0.01, model.initial_velocity_cov, 5)
+    tr.kf.x = np.r_[AHEAD, 0.5, 0.0, 0.0]  # walking away at 0.5 m/s when last seen
+    for k in range(1, 101):  # 2 s unseen, predicted at 50 Hz
+        tr.predict_to(k * 0.02, model)
+    travelled = tr.kf.x[0] - AHEAD[0]
+    assert COAST_AFTER_S * 0.5 < travelled < 0.5 * 2.0 * 0.75  # short of constant velocity
+    assert abs(tr.kf.x[3]) < 0.5 * 0.25  # most of its speed is gone

@@ -22,6 +22,7 @@ from perception.doa import (
 )
 from perception.signals import speech_like
 from perception.sound_bearing import (
+    axis_turn_rad,
     horizontal_azimuth_rad,
     microphone_frame,
     predicted_cone_angle,
@@ -191,6 +192,15 @@ def test_tracker_ignores_unvoiced_blocks_and_ages_its_confidence() -> None:
 
 
 # --- the cone angle in the global frame --------------------------------------------------------
+
+def test_axis_turn_is_the_head_turn_between_two_poses(cfg: RobotConfig) -> None:
+    still = GazeAngles(neck_yaw_rad=0.2)
+    assert axis_turn_rad(cfg, still, still) == pytest.approx(0.0, abs=1e-6)
+    turned = GazeAngles(neck_yaw_rad=0.5, spine_yaw_rad=0.1)  # the eyes carry no microphones
+    assert axis_turn_rad(cfg, still, turned) == pytest.approx(0.4, abs=1e-6)
+    assert axis_turn_rad(cfg, still, GazeAngles(neck_yaw_rad=0.2, eye_yaw_rad=0.3)) \
+        == pytest.approx(0.0, abs=1e-6)
+
 
 def test_microphone_frame_follows_the_link_and_mount(cfg: RobotConfig) -> None:
     angles = GazeAngles(neck_yaw_rad=0.4, neck_pitch_rad=0.1)

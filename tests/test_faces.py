@@ -123,3 +123,20 @@ def test_an_empty_history_given_is_the_one_used(cfg: RobotConfig) -> None:
     history = JointHistory()  # empty, so falsy: it must still be the one filled later
     fp = FacePerception(cfg, cfg.camera("wide"), history)
     assert fp.history is history
+
+
+def test_a_face_the_image_edge_cuts_off_has_an_uncertain_range(cfg: RobotConfig) -> None:
+    from perception.face_measurement import cut_by_border, measure
+    from perception.faces import Detection
+
+    cam = cfg.camera("wide")
+    model = CameraModel.from_config(cam)
+    pose = camera_pose(cfg.kinematics, cam, GazeAngles())
+    inside = Detection(300.0, 200.0, 40.0, 48.0, 0.9)
+    at_edge = Detection(0.0, 200.0, 25.0, 48.0, 0.9)  # half a face: looks narrow, so far
+    assert not cut_by_border(inside, model) and cut_by_border(at_edge, model)
+    assert cut_by_border(Detection(model.width_px - 20.0, 200.0, 20.0, 40.0, 0.9), model)
+    m_in, m_edge = (measure(d, model, pose.rotation, pose.position_m, cfg.faces, "wide", 0.0)
+                    for d in (inside, at_edge))
+    assert math.sqrt(m_in.covariance[2][2]) < 0.2 * m_in.range_m
+    assert math.sqrt(m_edge.covariance[2][2]) >= 0.5 * m_edge.range_m
