@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from config import RobotConfig
+from perception.detector_pool import single_threaded_opencv
 from perception.faces import make_detector
 
 
@@ -48,9 +49,7 @@ def _time(detect, frames: list[np.ndarray], seconds: float) -> list[float]:
 
 def bench_detect(cfg: RobotConfig, seconds: float = 3.0) -> dict:
     """Per detector: each camera alone and both in turn (one core: OpenCV held to 1 thread)."""
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
+    with single_threaded_opencv():
         out: dict = {"threads": 1, "detectors": {}}
         for kind in ("yunet", "haar"):
             row: dict = {}
@@ -78,8 +77,6 @@ def bench_detect(cfg: RobotConfig, seconds: float = 3.0) -> dict:
             out["detectors"][kind] = row
         out["accuracy"] = evaluate_detectors(cfg)
         return out
-    finally:
-        cv2.setNumThreads(threads)
 
 
 def lines(result: dict) -> list[str]:

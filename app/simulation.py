@@ -14,7 +14,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numpy as np
 
 from app.attention_drive import AttentionDrive
@@ -34,7 +33,7 @@ from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
-from perception.detector_pool import DetectorPool
+from perception.detector_pool import DetectorPool, single_threaded_opencv
 from perception.microphone import AudioBlock
 from perception.sound_bearing import microphone_frame
 
@@ -82,7 +81,7 @@ class Simulation:
         self.progress = progress
         self.recorder = recorder  # an app.robot_log.LogWriter, or None
         self.log = SimLog()
-        self.detectors = DetectorPool(cfg, workers=len(cfg.cameras))
+        self.detectors: DetectorPool | None = None  # while running
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
 
@@ -118,7 +117,7 @@ class Simulation:
             pose = camera_pose(self.cfg.kinematics, cam, angles)
             image = render(self.models[cam.name], pose, people, self.rng)
             frames.append(Frame(cam.name, t, self.pipeline.counts.frames, image))
-            found.append(self.detectors.submit(cam.name, image))
+            found.append(self.detectors.submit(cam.name, image))  # type: ignore[union-attr]
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         self.models[cam.name], pose, person.position_m,
@@ -195,26 +194,29 @@ class Simulation:
         """Run the world (or ``duration_s`` of it, or until ``stop()``); returns the loop's
         statistics. The log, if recording, ends with the posture the robot was left in."""
         duration = self.world.spec.duration_s if duration_s is None else duration_s
-        threads = cv2.getNumThreads()
-        cv2.setNumThreads(1)  # OpenCV's threaded DNN sums in varying order: not reproducible
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
-        try:
-            link = SerialLink(self.table, replace(self.cfg.board, port=emulator.port))
-            loop = ControlLoop(link, self.table, self.clock, self.period, self._cycle,
-                               reply_wait_s=2.0, first_status_wait_s=5.0)
-            self._loop = loop
-            if self._stopping:  # stopped before the loop existed
-                loop.stop()
-            self.clock.advance(0.1)  # a silent host: the board starts reporting by itself
-            self._audio_t = self.clock.now()
-            stats = loop.run(cycles=int(round(duration / self.period)))  # then to neutral
-            if self.recorder is not None and loop.status is not None:
-                self.recorder.joints(self.clock.now(), list(self.table.names),
-                                     list(loop.status.positions_rad))
-        finally:
-            self._loop = None
-            emulator.stop()
-            cv2.setNumThreads(threads)
+        with single_threaded_opencv(), DetectorPool(self.cfg, len(self.cfg.cameras)) as pool:
+            self.detectors = pool
+            try:
+                return self._run(emulator, duration)
+            finally:
+                self._loop = None
+                emulator.stop()
+
+    def _run(self, emulator: BoardEmulator, duration: float):
+        """The loop against ``emulator`` for ``duration``, then to neutral."""
+        link = SerialLink(self.table, replace(self.cfg.board, port=emulator.port))
+        loop = ControlLoop(link, self.table, self.clock, self.period, self._cycle,
+                           reply_wait_s=2.0, first_status_wait_s=5.0)
+        self._loop = loop
+        if self._stopping:  # stopped before the loop existed
+            loop.stop()
+        self.clock.advance(0.1)  # a silent host: the board starts reporting by itself
+        self._audio_t = self.clock.now()
+        stats = loop.run(cycles=int(round(duration / self.period)))  # then to neutral
+        if self.recorder is not None and loop.status is not None:
+            self.recorder.joints(self.clock.now(), list(self.table.names),
+                                 list(loop.status.positions_rad))
         return stats
