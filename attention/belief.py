@@ -26,7 +26,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -87,13 +87,18 @@ def _vec(a: Iterable[float]) -> Vec3:
     return tuple(float(v) for v in a)  # type: ignore[return-value]
 
 
+SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
+
+
 class Belief:
     """Where the people around the robot are, in the global frame, and who is speaking.
 
     ``reorder_window_s`` > 0 holds measurements back that long (by their stamps) and applies
     them in stamp order (``flush`` applies the rest); with 0 (the default) each is applied
     at once. Either way a measurement older than the belief's time ``t_s`` is dropped and
-    counted. ``counts``: face_batches, faces, sounds, unvoiced, stale, rejected (malformed or
+    counted, except a sound block at most ``SOUND_LATE_S`` older (a block ends after its
+    centre, so frames often overtake it), which is applied at ``t_s``.
+    ``counts``: face_batches, faces, sounds, unvoiced, stale, rejected (malformed or
     non-finite), refused_updates (an update that would have spoilt a filter, undone),
     range_outliers (faces used for their bearing only), duplicates, created, confirmed,
     lost, found_again, reacquired, deleted, unseen_speakers, takeovers, flipped.
@@ -147,8 +152,12 @@ class Belief:
 
     def _apply(self, stamp_s: float, kind: str, args: tuple) -> None:
         if stamp_s < self.t_s:
-            self.counts["stale"] += 1
-            return
+            if kind == "sound" and self.t_s - stamp_s <= SOUND_LATE_S:
+                # a block centred just before the newest frame: its bearing still holds
+                args = (replace(args[0], stamp_s=self.t_s),)
+            else:
+                self.counts["stale"] += 1
+                return
         if kind == "faces":
             self._faces(stamp_s, *args)
         else:

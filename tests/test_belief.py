@@ -493,9 +493,17 @@ def test_stale_measurements_are_dropped_and_counted() -> None:
     b, t = confirmed_at(AHEAD)
     (p0,) = b.persons(t)
     see(b, (2.0, -0.5, 1.6), t - 0.1)  # older than the belief
-    b.update_sound(sound_measurement(CFG, LOOK_UP, AHEAD, t - 0.01, 0.05))
+    b.update_sound(sound_measurement(CFG, LOOK_UP, AHEAD, t - 0.1, 0.05))
     assert b.counts["stale"] == 2
     assert b.persons(t) == [p0]
+
+
+def test_a_sound_block_just_older_than_the_newest_frame_still_counts() -> None:
+    b, t = confirmed_at(AHEAD)
+    b.update_sound(sound_measurement(CFG, LOOK_UP, AHEAD, t - 0.01, 0.05))  # centre 10 ms back
+    assert b.counts["stale"] == 0 and b.counts["sounds"] == 1
+    (p,) = b.persons(t)
+    assert p.speaking and b.t_s == t  # applied at the belief's time: no step back
 
 
 def test_reorder_window_applies_late_measurements_in_stamp_order() -> None:
