@@ -87,6 +87,16 @@ def _vec(a: Iterable[float]) -> Vec3:
     return tuple(float(v) for v in a)  # type: ignore[return-value]
 
 
+def _position_d2(a: Track, b: Track) -> float | None:
+    """Squared Mahalanobis distance of two tracks' positions under both their covariances
+    (3 dof); None if that sum is singular."""
+    d = a.kf.x[:3] - b.kf.x[:3]
+    try:
+        return float(d @ np.linalg.solve(a.kf.P[:3, :3] + b.kf.P[:3, :3], d))
+    except np.linalg.LinAlgError:
+        return None
+
+
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
@@ -248,11 +258,8 @@ class Belief:
             d = other.kf.x[:3] - pos
             if float(d @ d) <= gap2:
                 return False
-            try:
-                if float(d @ np.linalg.solve(other.kf.P[:3, :3] + tr.kf.P[:3, :3], d)) \
-                        <= self.gates.face:
-                    return False
-            except np.linalg.LinAlgError:
+            d2 = _position_d2(other, tr)
+            if d2 is None or d2 <= self.gates.face:
                 return False
         return True
 
@@ -264,12 +271,8 @@ class Belief:
         for old in self._tracks:
             if old is new or old.id in hit or old.status == "tentative" or old.unseen_speaker:
                 continue
-            d = old.kf.x[:3] - new.kf.x[:3]
-            try:
-                d2 = float(d @ np.linalg.solve(old.kf.P[:3, :3] + new.kf.P[:3, :3], d))
-            except np.linalg.LinAlgError:
-                continue
-            if d2 <= best_d2:
+            d2 = _position_d2(old, new)
+            if d2 is not None and d2 <= best_d2:
                 best, best_d2 = old, d2
         if best is None:
             return None
