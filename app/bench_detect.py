@@ -47,17 +47,25 @@ def _time(detect, frames: list[np.ndarray], seconds: float) -> list[float]:
     return lat
 
 
+DETECTORS = {"yunet": ("yunet", "onnxruntime"), "yunet-cv": ("yunet", "opencv"),
+             "haar": ("haar", "onnxruntime")}  # label: detector, YuNet backend
+
+
 def bench_detect(cfg: RobotConfig, seconds: float = 3.0) -> dict:
-    """Per detector: each camera alone and both in turn (one core: OpenCV held to 1 thread)."""
+    """Per detector (YuNet on onnxruntime and on OpenCV's DNN, Haar): each camera alone and
+    both in turn, on one core (OpenCV and onnxruntime held to 1 thread)."""
+    from dataclasses import replace
+
     with single_threaded_opencv():
         out: dict = {"threads": 1, "detectors": {}}
-        for kind in ("yunet", "haar"):
+        for label, (kind, backend) in DETECTORS.items():
+            faces = replace(cfg.faces, backend=backend)
             row: dict = {}
             dets = {}
             for cam in cfg.cameras:
                 w, h = cam.resolution_px
                 frames = bench_frames(w, h)
-                det = make_detector(cfg.faces, cam, kind)
+                det = make_detector(faces, cam, kind)
                 dets[cam.name] = (det, frames)
                 det.detect(frames[0])  # warm-up
                 lat = np.asarray(_time(det.detect, frames, seconds))
@@ -74,7 +82,7 @@ def bench_detect(cfg: RobotConfig, seconds: float = 3.0) -> dict:
             row["both"] = {"fps": float(len(lat) / lat.sum()),
                            "latency_ms_median": float(np.median(lat) * 1e3),
                            "latency_ms_p99": float(np.percentile(lat, 99) * 1e3)}
-            out["detectors"][kind] = row
+            out["detectors"][label] = row
         out["accuracy"] = evaluate_detectors(cfg)
         return out
 
@@ -83,7 +91,7 @@ def lines(result: dict) -> list[str]:
     out = ["face detection at 765x582 on one core (goal >= 25 fps per camera, <= 40 ms):"]
     for kind, row in result["detectors"].items():
         for cam, r in row.items():
-            out.append(f"  {kind:<6} {cam:<7} {r['fps']:6.1f} fps, latency median "
+            out.append(f"  {kind:<8} {cam:<7} {r['fps']:6.1f} fps, latency median "
                        f"{r['latency_ms_median']:5.1f} ms, p99 {r['latency_ms_p99']:5.1f} ms")
     return out + accuracy_lines(result["accuracy"])
 

@@ -171,6 +171,7 @@ class Faces:
     """Face detection and ranging: which detector, and the face size that gives range."""
 
     detector: str = field("yunet", choices=("yunet", "haar"))
+    backend: str = field("onnxruntime", choices=("onnxruntime", "opencv"))  # runs YuNet
     model_path: str | None = None
     face_width_m: float = field(0.15, gt=0)
     face_width_sigma_m: float = field(0.015, gt=0)

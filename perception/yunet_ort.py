@@ -1,0 +1,116 @@
+"""YuNet on onnxruntime: the same network and decoding as ``cv2.FaceDetectorYN``, about 2.5x
+faster on one core than OpenCV's DNN, which is most of the cost of replay.
+
+The 2023mar model declares a fixed 640x640 input, but its graph only reshapes to (1, -1, k)
+and resizes by scale factors, so the declared sizes are made symbolic when loading; the image
+is then padded to a multiple of 32 as OpenCV does. Decoding follows OpenCV's
+``FaceDetectorYNImpl::postProcess``: score = sqrt(cls * obj), box centre and log-size per
+anchor cell at strides 8, 16 and 32, then OpenCV's own ``NMSBoxes`` on integer boxes.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+STRIDES = (8, 16, 32)
+DIVISOR = 32  # the network halves the image five times
+
+
+@lru_cache(maxsize=4)
+def dynamic_model_bytes(path: str) -> bytes:
+    """The model at ``path`` with its input and output sizes made symbolic."""
+    import onnx
+
+    model = onnx.load(path)
+    graph = model.graph
+    dims = graph.input[0].type.tensor_type.shape.dim
+    dims[2].dim_param, dims[3].dim_param = "height", "width"
+    for out in graph.output:
+        out.type.tensor_type.shape.dim[1].dim_param = "anchors"
+    del graph.value_info[:]  # inferred for 640x640; onnxruntime infers them again
+    return model.SerializeToString()
+
+
+def padded(size_px: int) -> int:
+    """``size_px`` rounded up to the network's divisor, as OpenCV pads."""
+    return ((size_px - 1) // DIVISOR + 1) * DIVISOR
+
+
+def blob(image: np.ndarray) -> np.ndarray:
+    """The BGR image as the network's input: float NCHW, zero-padded bottom and right."""
+    h, w = image.shape[:2]
+    out = np.zeros((1, 3, padded(h), padded(w)), np.float32)
+    out[0, :, :h, :w] = np.moveaxis(image, 2, 0)
+    return out
+
+
+def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
+           score_threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (x, y, w, h in input pixels) and scores of the anchors over the threshold."""
+    boxes, scores = [], []
+    for stride in STRIDES:
+        cols, rows = pad_w // stride, pad_h // stride
+        cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
+        score = np.sqrt(cls * obj)
+        keep = np.flatnonzero(score >= score_threshold)
+        if keep.size == 0:
+            continue
+        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
+        r, c = np.divmod(keep, cols)
+        assert rows * cols == cls.size, "YuNet output does not match the input size"
+        cx = (c + bbox[:, 0]) * stride
+        cy = (r + bbox[:, 1]) * stride
+        w = np.exp(bbox[:, 2]) * stride
+        h = np.exp(bbox[:, 3]) * stride
+        boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
+        scores.append(score[keep])
+    if not boxes:
+        return np.zeros((0, 4), np.float32), np.zeros(0, np.float32)
+    return (np.concatenate(boxes).astype(np.float32),
+            np.concatenate(scores).astype(np.float32))
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, score_threshold: float,
+        nms_threshold: float, top_k: int) -> np.ndarray:
+    """Indices kept by OpenCV's ``NMSBoxes`` on the integer boxes, best first."""
+    if len(boxes) <= 1:
+        return np.arange(len(boxes))
+    rects = [tuple(int(v) for v in b) for b in boxes]
+    keep = cv2.dnn.NMSBoxes(rects, scores.tolist(), score_threshold, nms_threshold,
+                            1.0, top_k)
+    return np.asarray(keep, dtype=int).reshape(-1)
+
+
+class YuNetSession:
+    """One onnxruntime session of YuNet, on one thread so that results are reproducible and
+    the detector pool decides how many cores detection uses."""
+
+    def __init__(self, model_path: str | Path, score_threshold: float,
+                 nms_threshold: float, top_k: int) -> None:
+        import onnxruntime as ort
+
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        self._session = ort.InferenceSession(dynamic_model_bytes(str(model_path)), options,
+                                             providers=["CPUExecutionProvider"])
+        self._input = self._session.get_inputs()[0].name
+        self._names = [o.name for o in self._session.get_outputs()]
+        self.score_threshold = score_threshold
+        self.nms_threshold = nms_threshold
+        self.top_k = top_k
+
+    def detect(self, image: np.ndarray) -> np.ndarray:
+        """Rows of (x, y, w, h, score) in the pixels of ``image``, as FaceDetectorYN gives."""
+        x = blob(image)
+        values = self._session.run(self._names, {self._input: x})
+        boxes, scores = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
+                               self.score_threshold)
+        keep = nms(boxes, scores, self.score_threshold, self.nms_threshold, self.top_k)
+        return np.concatenate([boxes[keep], scores[keep, None]], axis=1)

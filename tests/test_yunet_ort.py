@@ -1,0 +1,94 @@
+"""YuNet on onnxruntime against YuNet on OpenCV's DNN: the same network, so the same faces."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.bench_detect import _photo, placed_face
+from config import RobotConfig
+from perception.faces import DetectorError, YuNetDetector, make_detector
+from perception.yunet_ort import blob, decode, padded
+
+pytest.importorskip("skimage")
+
+
+def _pairs(cfg: RobotConfig, camera: str) -> tuple[YuNetDetector, YuNetDetector]:
+    cam = cfg.camera(camera)
+    ort = make_detector(replace(cfg.faces, backend="onnxruntime"), cam)
+    cv = make_detector(replace(cfg.faces, backend="opencv"), cam)
+    assert isinstance(ort, YuNetDetector) and ort.backend == "onnxruntime"
+    assert isinstance(cv, YuNetDetector) and cv.backend == "opencv"
+    return ort, cv
+
+
+@pytest.mark.parametrize("camera", ["wide", "narrow"])
+def test_both_backends_find_the_same_boxes(cfg: RobotConfig, camera: str) -> None:
+    ort, cv = _pairs(cfg, camera)
+    rng = np.random.default_rng(4)
+    found = 0
+    for face_w in (30, 48, 70, 110, 180, 260):
+        for photo in ("astronaut", "camera"):
+            frame, _ = placed_face(photo, face_w, 765, 582, rng, _photo("coffee"))
+            a, b = ort.detect(frame), cv.detect(frame)
+            assert len(a) == len(b)
+            for da, db in zip(a, b):
+                assert abs(da.x_px - db.x_px) < 0.01 and abs(da.y_px - db.y_px) < 0.01
+                assert abs(da.w_px - db.w_px) < 0.01 and abs(da.h_px - db.h_px) < 0.01
+                assert abs(da.score - db.score) < 1e-3
+            found += len(a)
+    assert found >= 8  # the comparison is over real detections, not empty lists
+
+
+def test_two_faces_are_both_kept_and_overlapping_anchors_merged(cfg: RobotConfig) -> None:
+    ort, cv = _pairs(cfg, "wide")
+    left, _ = placed_face("astronaut", 90, 380, 582, np.random.default_rng(5), _photo("rocket"))
+    right, _ = placed_face("camera", 90, 385, 582, np.random.default_rng(6), _photo("rocket"))
+    frame = np.concatenate([left, right], axis=1)
+    a, b = ort.detect(frame), cv.detect(frame)
+    assert len(a) == len(b) == 2
+    assert sorted(round(d.x_px) for d in a) == sorted(round(d.x_px) for d in b)
+
+
+def test_input_is_padded_to_the_networks_divisor() -> None:
+    assert [padded(n) for n in (1, 32, 33, 485, 582)] == [32, 32, 64, 512, 608]
+    image = np.full((485, 638, 3), 7, np.uint8)
+    x = blob(image)
+    assert x.shape == (1, 3, 512, 640) and x.dtype == np.float32
+    assert x[0, :, :485, :638].min() == 7 and x[0, :, 485:, :].max() == 0
+
+
+def test_decode_places_an_anchor_box_in_input_pixels() -> None:
+    pad_w, pad_h = 64, 32
+    outputs = {}
+    for stride in (8, 16, 32):
+        n = (pad_w // stride) * (pad_h // stride)
+        outputs[f"cls_{stride}"] = np.zeros((1, n, 1), np.float32)
+        outputs[f"obj_{stride}"] = np.zeros((1, n, 1), np.float32)
+        outputs[f"bbox_{stride}"] = np.zeros((1, n, 4), np.float32)
+        outputs[f"kps_{stride}"] = np.zeros((1, n, 10), np.float32)
+    # stride 16: 4 columns x 2 rows; anchor at row 1, column 2 with offset (0.5, 0.25)
+    outputs["cls_16"][0, 6, 0] = 0.81
+    outputs["obj_16"][0, 6, 0] = 1.0
+    outputs["bbox_16"][0, 6] = (0.5, 0.25, np.log(2.0), 0.0)
+    boxes, scores = decode(outputs, pad_w, pad_h, 0.5)
+    assert scores.tolist() == pytest.approx([0.9])
+    cx, cy, w, h = (2 + 0.5) * 16, (1 + 0.25) * 16, 32.0, 16.0
+    assert boxes.tolist() == [pytest.approx([cx - w / 2, cy - h / 2, w, h])]
+    assert decode(outputs, pad_w, pad_h, 0.95)[0].shape == (0, 4)
+
+
+def test_a_model_file_onnxruntime_cannot_load_is_named(cfg: RobotConfig, tmp_path: Path) -> None:
+    bad = tmp_path / "yunet.onnx"
+    bad.write_bytes(b"this is not an onnx model")
+    with pytest.raises(DetectorError) as info:
+        make_detector(replace(cfg.faces, model_path=str(bad)), cfg.camera("wide"))
+    assert str(bad) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_opencv_backend_still_runs_on_a_blank_frame(cfg: RobotConfig) -> None:
+    _, cv = _pairs(cfg, "narrow")
+    assert cv.detect(np.zeros((582, 765, 3), np.uint8)) == []
