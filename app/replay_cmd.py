@@ -198,9 +198,10 @@ def _run_log(args: argparse.Namespace, cfg: RobotConfig) -> int:
     return 0
 
 
-def detected(reader, pool, lookahead: int = 12) -> Iterator[tuple[Any, list | None]]:
+def detected(reader, pool, lookahead: int = 40) -> Iterator[tuple[Any, list | None]]:
     """The log's messages in order; camera images decoded and their faces found on ``pool``
-    (a DetectorPool), up to ``lookahead`` messages ahead. A JPEG that does not decode ends
+    (a DetectorPool), up to ``lookahead`` messages (about 0.2 s of log) ahead, enough that
+    both workers stay busy while the belief waits on one image. A JPEG that does not decode ends
     the replay there, marked as damage on ``reader``."""
     from app.log_reader import LogMessage
 
