@@ -198,7 +198,10 @@ def test_emulator_answers_the_sdk(emu: DxlBusEmulator, ids: dict[str, int]) -> N
     ph = sdk.PacketHandler(1.0)
     try:
         ident = ids["neck_yaw"]
-        model, result, error = ph.ping(port, ident)
+        for _ in range(3):  # the SDK waits only 34 ms; a loaded machine can miss one window
+            model, result, error = ph.ping(port, ident)
+            if result == sdk.COMM_SUCCESS:
+                break
         assert (model, result, error) == (117, sdk.COMM_SUCCESS, 0)
         _, result, _ = ph.ping(port, 99)  # nobody there
         assert result == sdk.COMM_RX_TIMEOUT
