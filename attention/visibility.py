@@ -3,6 +3,8 @@
 The belief counts a missed detection against a person only when that person's predicted
 position lies inside a view the detector looked at; people outside every view keep their
 track with growing uncertainty (the paper's belief about people out of the field of view).
+"Inside" keeps ``margin_m`` from the frustum's sides: a face whose centre is just inside the
+image is cut off by its edge and cannot be expected to be detected.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 @dataclass(frozen=True)
 class CameraView:
     """One camera's view at ``stamp_s``: orientation (camera frame -> global, REP-103 body
-    frame with x the optical axis), optical centre, full fields of view, detection range."""
+    frame with x the optical axis), optical centre, full fields of view, detection range,
+    and the margin a face's centre keeps from the frustum's sides to be seen whole."""
 
     camera: str
     stamp_s: float
@@ -33,6 +36,7 @@ class CameraView:
     hfov_rad: float
     vfov_rad: float
     max_range_m: float
+    margin_m: float = 0.0
 
     def local(self, point_m: Sequence[float]) -> Vec3:
         """``point_m`` (global) in the camera's frame."""
@@ -43,24 +47,26 @@ class CameraView:
                 r[0][2] * dx + r[1][2] * dy + r[2][2] * dz)
 
     def sees(self, point_m: Sequence[float]) -> bool:
-        """True if ``point_m`` lies in front of the camera, inside the pinhole frustum
-        (|y/x| <= tan(hfov/2), |z/x| <= tan(vfov/2)) and within ``max_range_m``."""
+        """True if ``point_m`` lies in front of the camera, inside the pinhole frustum less the
+        margin (|y| + m <= x tan(hfov/2), |z| + m <= x tan(vfov/2)), within ``max_range_m``."""
         x, y, z = self.local(point_m)
         if not x > 0.0 or x * x + y * y + z * z > self.max_range_m**2:
             return False
-        return (abs(y) <= x * math.tan(0.5 * self.hfov_rad)
-                and abs(z) <= x * math.tan(0.5 * self.vfov_rad))
+        m = self.margin_m
+        return (abs(y) + m <= x * math.tan(0.5 * self.hfov_rad)
+                and abs(z) + m <= x * math.tan(0.5 * self.vfov_rad))
 
     def sees_many(self, points_m: np.ndarray) -> np.ndarray:
         """``sees`` for an (N, 3) array of global points: a boolean array (N,)."""
         pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
         loc = (pts - np.asarray(self.origin_m)) @ np.asarray(self.rotation)
         x = loc[:, 0]
+        m = self.margin_m
         with np.errstate(invalid="ignore"):
             return ((x > 0.0)
                     & (np.einsum("ij,ij->i", loc, loc) <= self.max_range_m**2)
-                    & (np.abs(loc[:, 1]) <= x * math.tan(0.5 * self.hfov_rad))
-                    & (np.abs(loc[:, 2]) <= x * math.tan(0.5 * self.vfov_rad)))
+                    & (np.abs(loc[:, 1]) + m <= x * math.tan(0.5 * self.hfov_rad))
+                    & (np.abs(loc[:, 2]) + m <= x * math.tan(0.5 * self.vfov_rad)))
 
 
 @lru_cache(maxsize=32)
@@ -83,11 +89,12 @@ def fields_of_view(cam: Camera) -> tuple[float, float]:
 def camera_view(cfg: RobotConfig, camera: str | Camera, angles: GazeAngles,
                 stamp_s: float) -> CameraView:
     """The view of ``camera`` (a name or its record) with the gaze joints at ``angles``,
-    as it was at ``stamp_s``; the range is ``cfg.attention.belief.max_view_range_m``."""
+    as it was at ``stamp_s``; range and margin from ``cfg.attention.belief``."""
     cam = cfg.camera(camera) if isinstance(camera, str) else camera
     pose = camera_pose(cfg.kinematics, cam, angles)
     hfov, vfov = fields_of_view(cam)
     rot = tuple(tuple(float(v) for v in row) for row in pose.rotation)
     origin = tuple(float(v) for v in pose.position_m)
+    belief = cfg.attention.belief
     return CameraView(cam.name, stamp_s, rot, origin, hfov, vfov,  # type: ignore[arg-type]
-                      cfg.attention.belief.max_view_range_m)
+                      belief.max_view_range_m, belief.view_margin_m)

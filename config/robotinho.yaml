@@ -144,6 +144,7 @@ faces:
   face_width_m: 0.15
   face_width_sigma_m: 0.015
   box_sigma_fraction: 0.08
+  box_aspect: 1.25       # YuNet's box around a whole face: 1.2-1.3 high per wide (frontal)
 
 # Stereo microphone on the head, the pair along the head's y axis.
 microphones:

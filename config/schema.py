@@ -176,6 +176,7 @@ class Faces:
     face_width_m: float = field(0.15, gt=0)
     face_width_sigma_m: float = field(0.015, gt=0)
     box_sigma_fraction: float = field(0.08, gt=0, lt=1)
+    box_aspect: float = field(1.25, gt=0.5, lt=2.5)  # height / width of a whole face's box
 
 
 @dataclass(frozen=True)
@@ -278,6 +279,7 @@ class Belief:
     unseen_speaker_distance_m: float = field(2.0, gt=0)
     unseen_speaker_range_sigma_m: float = field(1.5, gt=0)
     max_view_range_m: float = field(8.0, gt=0)  # beyond this a face is not expected to be seen
+    view_margin_m: float = field(0.15, ge=0)  # ... nor nearer a view's side than this
     person_height_m: float = field(1.6, gt=0)  # assumed mouth/face height of an unseen speaker
 
     def validate(self, path: str) -> None:

@@ -4,7 +4,9 @@ capture time.
 Bearing: the ray through the box centre, undistorted, rotated by the camera's orientation from
 forward kinematics at the capture stamp. Range: the face's angular width (between the rays
 through the box's left and right edges) against an average face width,
-r = W / (2 tan(alpha / 2)). Covariance (diagonal over azimuth, elevation, range): the box centre
+r = W / (2 tan(alpha / 2)). Near the image's side edge the face is partly cut off, so the box
+narrows while its height holds: there the width is taken as at least the height over the
+detector's usual box aspect. Covariance (diagonal over azimuth, elevation, range): the box centre
 is uncertain by ``box_sigma_fraction`` of the box width in pixels; the range by the spread of
 face widths and the same fraction of the box width, combined in quadrature.
 """
@@ -24,21 +26,33 @@ from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement
 
 
-def face_range_m(model: CameraModel, det: Detection, face_width_m: float) -> float:
-    """Distance of a face of width ``face_width_m`` that spans the box horizontally."""
-    _, v = det.centre_px
-    rays = model.pixel_to_ray([det.x_px, det.x_px + det.w_px], [v, v])
+def face_range_m(model: CameraModel, det: Detection, face_width_m: float,
+                 width_px: float | None = None) -> float:
+    """Distance of a face of width ``face_width_m`` that spans the box horizontally (or
+    ``width_px`` about the box's centre)."""
+    u, v = det.centre_px
+    half = (det.w_px if width_px is None else width_px) / 2.0
+    rays = model.pixel_to_ray([u - half, u + half], [v, v])
     alpha = math.acos(float(np.clip(rays[0] @ rays[1], -1.0, 1.0)))
     return face_width_m / (2.0 * math.tan(alpha / 2.0))
 
 
 BORDER_PX = 2.0  # a box this close to the image's edge may be a face the edge cuts off
 BORDER_RANGE_SIGMA_FRACTION = 0.5  # such a face's range: this uncertain, relative
+NEAR_BORDER_WIDTHS = 0.25  # a box nearer the side edge than this many of its widths narrows
+NEAR_BORDER_RANGE_SIGMA_FRACTION = 0.25  # its range from the box height: this uncertain
 
 
 def cut_by_border(det: Detection, model: CameraModel) -> bool:
     """Whether the box reaches the image's left or right edge (its width then says little)."""
     return det.x_px <= BORDER_PX or det.x_px + det.w_px >= model.width_px - BORDER_PX
+
+
+def near_border(det: Detection, model: CameraModel) -> bool:
+    """Whether the box is within a quarter of its width of the image's left or right edge,
+    where the edge starts cutting the face (the box narrows before it touches the edge)."""
+    gap = min(det.x_px, model.width_px - det.x_px - det.w_px)
+    return gap < NEAR_BORDER_WIDTHS * det.w_px
 
 
 def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: np.ndarray,
@@ -47,13 +61,17 @@ def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: 
     u, v = det.centre_px
     ray = model.pixel_to_ray(u, v)[0]
     az, el = bearing_of(rotation, ray)
-    rng = face_range_m(model, det, faces.face_width_m)
-    sigma_px = faces.box_sigma_fraction * det.w_px
+    width_px = det.w_px
+    rel = math.hypot(faces.face_width_sigma_m / faces.face_width_m, faces.box_sigma_fraction)
+    if near_border(det, model):  # a face cut off looks narrow, so too far: its height holds
+        width_px = max(width_px, det.h_px / faces.box_aspect)
+        rel = max(rel, NEAR_BORDER_RANGE_SIGMA_FRACTION)
+    if cut_by_border(det, model):
+        rel = max(rel, BORDER_RANGE_SIGMA_FRACTION)
+    rng = face_range_m(model, det, faces.face_width_m, width_px)
+    sigma_px = faces.box_sigma_fraction * width_px
     sigma_az = sigma_px / model.fx / max(math.cos(el), 0.1)
     sigma_el = sigma_px / model.fy
-    rel = math.hypot(faces.face_width_sigma_m / faces.face_width_m, faces.box_sigma_fraction)
-    if cut_by_border(det, model):
-        rel = max(rel, BORDER_RANGE_SIGMA_FRACTION)  # a face cut off looks narrow: too far
     sigma_r = rng * rel
     cov = ((sigma_az**2, 0.0, 0.0), (0.0, sigma_el**2, 0.0), (0.0, 0.0, sigma_r**2))
     return FaceMeasurement(

@@ -94,7 +94,12 @@ def test_camera_view_frustum_and_range() -> None:
     fx = 0.5 * w / math.tan(0.5 * v.hfov_rad)
     assert v.vfov_rad == pytest.approx(2 * math.atan(0.5 * h / fx))
     assert v.sees(o + (3.0, 0.0, 0.0))
-    assert v.sees(o + (3.0, 3.0 * math.tan(0.5 * v.hfov_rad) * 0.99, 0.0))
+    edge = 3.0 * math.tan(0.5 * v.hfov_rad)  # half the view's width 3 m ahead
+    margin = SETTINGS.view_margin_m  # a face centred nearer the side is cut off: not seen
+    assert margin > 0.0
+    assert v.sees(o + (3.0, edge - margin - 0.01, 0.0))
+    assert not v.sees(o + (3.0, edge - margin + 0.01, 0.0))
+    assert not v.sees(o + (3.0, 0.0, 3.0 * math.tan(0.5 * v.vfov_rad) - margin + 0.01))
     assert not v.sees(o + (3.0, 3.0 * math.tan(0.5 * v.hfov_rad) * 1.01, 0.0))
     assert not v.sees(o + (3.0, 0.0, 3.0 * math.tan(0.5 * v.vfov_rad) * 1.01))
     assert not v.sees(o + (-3.0, 0.0, 0.0))

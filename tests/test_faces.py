@@ -140,3 +140,32 @@ def test_a_face_the_image_edge_cuts_off_has_an_uncertain_range(cfg: RobotConfig)
                     for d in (inside, at_edge))
     assert math.sqrt(m_in.covariance[2][2]) < 0.2 * m_in.range_m
     assert math.sqrt(m_edge.covariance[2][2]) >= 0.5 * m_edge.range_m
+
+
+def test_a_face_narrowed_by_the_side_edge_keeps_its_range_from_the_box_height(
+        cfg: RobotConfig) -> None:
+    from perception.face_measurement import face_range_m, measure, near_border
+    from perception.faces import Detection
+
+    cam = cfg.camera("wide")
+    model = CameraModel.from_config(cam)
+    pose = camera_pose(cfg.kinematics, cam, GazeAngles())
+    right = model.width_px
+
+    def range_of(det: Detection) -> float:
+        return measure(det, model, pose.rotation, pose.position_m, cfg.faces, "wide",
+                       0.0).range_m
+
+    whole = Detection(right - 90.0, 200.0, 70.0, 85.0, 0.9)  # 20 px from the edge: whole
+    narrowed = Detection(right - 55.0, 200.0, 52.0, 85.0, 0.9)  # cut: narrower, as tall
+    assert not near_border(whole, model) and near_border(narrowed, model)
+    width_only = face_range_m(model, narrowed, cfg.faces.face_width_m)
+    # from the width alone the cut face is 35 % farther; from its height, within 5 %
+    assert width_only > 1.3 * range_of(whole)
+    assert range_of(narrowed) == pytest.approx(range_of(whole) * 70.0 / (85.0 / 1.25),
+                                               rel=0.05)
+    # a box as high as wide, far from the edge, is measured by its width as before
+    square = Detection(300.0, 215.0, 60.0, 60.0, 0.9)  # centred as the tall one below
+    assert range_of(square) == pytest.approx(
+        measure(Detection(300.0, 200.0, 60.0, 90.0, 0.9), model, pose.rotation,
+                pose.position_m, cfg.faces, "wide", 0.0).range_m)
