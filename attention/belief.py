@@ -6,11 +6,13 @@ of one batch are taken in turn, so a person seen by both updates one track twice
 starting a second one (``attention.association``). A track lives tentative -> confirmed
 (``confirm_hits`` of the last ``confirm_window`` chances) -> lost (``lost_misses`` misses in a
 row) -> deleted (``delete_misses`` in a row, or out of view once its position sd passes
-``delete_sigma_m``). A chance is a batch whose views contain the track's predicted position,
-so people out of view are never penalised; a tentative track is deleted once it can no
-longer make M of N. A track that coasted out of view until too uncertain to take faces
-directly (``REACQUIRE_SIGMA_M``) is found again by merging: the new track that its person's
-faces start is folded into it on confirmation, and the old id stays.
+``delete_sigma_m``). A chance is a batch whose views contain the track's predicted position
+(``view_margin_m`` inside the image's sides), not hidden behind a nearer confirmed person
+(``occlusion_radius_m``), so people out of view or behind others are never penalised; a
+tentative track is deleted once it can no longer make M of N. A track that coasted out of
+view until too uncertain to take faces directly (``REACQUIRE_SIGMA_M``) is found again by
+merging: the new track that its person's faces start is folded into it on confirmation,
+and the old id stays.
 
 A voiced sound that gates with a track updates it and marks it speaking; otherwise it starts
 an "unseen speaker" hypothesis on the front bearing (at ``person_height_m`` on the measured
@@ -48,7 +50,7 @@ from attention.track import (
     cone_jacobian,
     healthy,
 )
-from attention.visibility import CameraView
+from attention.visibility import CameraView, hidden_behind
 from config.schema import Belief as BeliefSettings
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
@@ -189,9 +191,11 @@ class Belief:
         self._advance(stamp_s)
         old = list(self._tracks)
         pos = np.array([tr.kf.x[:3] for tr in old]).reshape(-1, 3)
-        seen = np.zeros(len(old), dtype=bool)  # predicted inside a view: a chance
+        seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
+        fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
         for v in views:
-            seen |= v.sees_many(pos)
+            seen |= v.sees_many(pos) & ~hidden_behind(pos, v.origin_m, fronts,
+                                                      self.settings.occlusion_radius_m)
         hit: set[int] = set()
         by_camera: dict[str, list[FaceMeasurement]] = {}
         for m in valid:

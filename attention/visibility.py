@@ -4,7 +4,8 @@ The belief counts a missed detection against a person only when that person's pr
 position lies inside a view the detector looked at; people outside every view keep their
 track with growing uncertainty (the paper's belief about people out of the field of view).
 "Inside" keeps ``margin_m`` from the frustum's sides: a face whose centre is just inside the
-image is cut off by its edge and cannot be expected to be detected.
+image is cut off by its edge and cannot be expected to be detected. Nor can a face right
+behind a nearer person (``hidden_behind``).
 """
 
 from __future__ import annotations
@@ -67,6 +68,26 @@ class CameraView:
                     & (np.einsum("ij,ij->i", loc, loc) <= self.max_range_m**2)
                     & (np.abs(loc[:, 1]) + m <= x * math.tan(0.5 * self.hfov_rad))
                     & (np.abs(loc[:, 2]) + m <= x * math.tan(0.5 * self.vfov_rad)))
+
+
+def hidden_behind(points_m: np.ndarray, origin_m: Sequence[float], occluders: np.ndarray,
+                  radius_m: float) -> np.ndarray:
+    """For (N, 3) points seen from ``origin_m``: whether one of the points marked in
+    ``occluders`` stands nearer and within ``radius_m`` of the line of sight, at its own
+    distance (a head in front hides a face behind it). A boolean array (N,)."""
+    rel = np.asarray(points_m, dtype=float).reshape(-1, 3) - np.asarray(origin_m, dtype=float)
+    dist = np.linalg.norm(rel, axis=1)
+    out = np.zeros(len(rel), dtype=bool)
+    idx = np.flatnonzero(occluders)
+    if len(rel) < 2 or idx.size == 0:
+        return out
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = rel / dist[:, None]
+        cos = np.clip(unit @ unit[idx].T, -1.0, 1.0)  # (N, occluders)
+        limit = np.arctan2(radius_m, dist[idx])  # angle the radius spans at the occluder
+        nearer = dist[idx][None, :] < dist[:, None]
+        out = np.any(nearer & (np.arccos(cos) < limit[None, :]), axis=1)
+    return out
 
 
 @lru_cache(maxsize=32)

@@ -280,6 +280,7 @@ class Belief:
     unseen_speaker_range_sigma_m: float = field(1.5, gt=0)
     max_view_range_m: float = field(8.0, gt=0)  # beyond this a face is not expected to be seen
     view_margin_m: float = field(0.15, ge=0)  # ... nor nearer a view's side than this
+    occlusion_radius_m: float = field(0.2, ge=0)  # ... nor this near behind a nearer person
     person_height_m: float = field(1.6, gt=0)  # assumed mouth/face height of an unseen speaker
 
     def validate(self, path: str) -> None:

@@ -223,6 +223,48 @@ def test_confirmed_track_is_lost_then_deleted_by_misses_in_view() -> None:
     assert statuses[13] == ["lost"] and statuses[14] == []
 
 
+def test_a_point_behind_a_nearer_one_is_hidden_from_that_side_only() -> None:
+    from attention.visibility import hidden_behind
+
+    o = np.zeros(3)
+    pts = np.array([[2.0, 0.5, 1.5],      # a person
+                    [2.6, 0.7, 1.95],     # 0.05 m off the line of sight past them: hidden
+                    [2.6, 1.2, 1.95],     # 0.5 m off it: visible
+                    [1.5, 0.375, 1.125]])  # on that line but nearer: hides the first two
+    everyone = np.ones(4, dtype=bool)
+    assert hidden_behind(pts, o, everyone, 0.2).tolist() == [True, True, False, False]
+    only_front = np.array([True, False, False, False])
+    assert hidden_behind(pts, o, only_front, 0.2).tolist() == [False, True, False, False]
+    assert not hidden_behind(pts, o, np.zeros(4, dtype=bool), 0.2).any()
+    assert not hidden_behind(pts[:1], o, everyone[:1], 0.2).any()
+
+
+def test_a_person_hidden_behind_a_nearer_one_is_not_lost_while_hidden() -> None:
+    front, behind = (2.0, 0.5, 1.55), (2.8, 0.72, 1.6)
+    b = Belief(SETTINGS)
+    t = 0.0
+    for k in range(5):  # both seen
+        t = k * DT
+        v = wide(t)
+        b.update_faces(t, [face(front, v.origin_m, t), face(behind, v.origin_m, t)], [v])
+    ids = {p.track_id for p in b.persons(t)}
+    assert len(ids) == 2
+    for _ in range(SETTINGS.delete_misses + 5):  # only the front face is detected
+        t += DT
+        see(b, front, t)
+    assert {p.track_id for p in b.persons(t)} == ids
+    assert all(p.status == "confirmed" for p in b.persons(t))
+    hidden = dataclasses.replace(SETTINGS, occlusion_radius_m=0.0)
+    b2 = Belief(hidden)  # without occlusion the one behind is missed until deleted
+    for k in range(5):
+        v = wide(k * DT)
+        b2.update_faces(k * DT, [face(front, v.origin_m, k * DT),
+                                 face(behind, v.origin_m, k * DT)], [v])
+    for k in range(5, 5 + SETTINGS.delete_misses + 5):
+        see(b2, front, k * DT)
+    assert len(b2.persons(k * DT)) == 1
+
+
 def test_lost_track_found_again_keeps_its_id() -> None:
     b, t = confirmed_at(AHEAD)
     (p0,) = b.persons(t)
