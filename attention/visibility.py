@@ -83,10 +83,11 @@ def hidden_behind(points_m: np.ndarray, origin_m: Sequence[float], occluders: np
         return out
     with np.errstate(invalid="ignore", divide="ignore"):
         unit = rel / dist[:, None]
-        cos = np.clip(unit @ unit[idx].T, -1.0, 1.0)  # (N, occluders)
-        limit = np.arctan2(radius_m, dist[idx])  # angle the radius spans at the occluder
-        nearer = dist[idx][None, :] < dist[:, None]
-        out = np.any(nearer & (np.arccos(cos) < limit[None, :]), axis=1)
+        cos = unit @ unit[idx].T  # (N, occluders): cosine of the angle between the two
+        near = dist[idx]
+        cos_limit = near / np.sqrt(near * near + radius_m * radius_m)  # the radius's angle
+        nearer = near[None, :] < dist[:, None]
+        out = np.any(nearer & (cos > cos_limit[None, :]), axis=1)
     return out
 
 
