@@ -13,7 +13,6 @@ import argparse
 import heapq
 import json
 import sys
-from collections import deque
 from collections.abc import Iterator
 from fractions import Fraction
 from pathlib import Path
@@ -97,13 +96,10 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     return 0
 
 
-def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone | None,
-           out: Path, video: bool = True) -> dict:
-    """Feed the sources to a pipeline in stamp order; returns the summary."""
-    from app.sim_outputs import VideoOut
-
-    pipe = Pipeline(cfg)
-    pipe.joints(0.0, GazeAngles())  # the head at neutral throughout
+def merged(cameras: dict[str, FakeCamera], mic: FakeMicrophone | None
+           ) -> Iterator[tuple[str, Any]]:
+    """Frames of every camera and the microphone's blocks, in stamp order (ties in the order
+    they were read): (source name, Frame or AudioBlock)."""
     queue: list[tuple[float, int, str, object]] = []
     order = 0
     for cam in cameras.values():
@@ -122,24 +118,44 @@ def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone
         pull(name)
     if mic is not None:
         pull("audio")
+    while queue:
+        _, _, name, item = heapq.heappop(queue)
+        yield name, item
+        pull(name)
+
+
+def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone | None,
+           out: Path, video: bool = True, workers: int = 2) -> dict:
+    """Feed the sources to a pipeline in stamp order, faces found on ``workers`` threads
+    ahead of the belief (the same result as one); returns the summary."""
+    from app.sim_outputs import VideoOut
+    from perception.detector_pool import DetectorPool, ahead, single_threaded_opencv
+
+    pipe = Pipeline(cfg)
+    pipe.joints(0.0, GazeAngles())  # the head at neutral throughout
     writer = None
     period = cfg.attention.arbiter.period_s
     t_decide = 0.0
     end = 0.0
-    pending: dict[str, object] = {}
-    while queue:
-        stamp, _, name, item = heapq.heappop(queue)
-        while t_decide <= stamp:
-            pipe.decide(t_decide)
-            t_decide += period
-        if name == "audio":
-            pipe.audio(item)  # type: ignore[arg-type]
-            end = max(end, stamp + item.samples.shape[0] / item.sample_rate_hz)  # type: ignore[union-attr]
-        else:
-            pending[name] = item
+    pending: dict[str, tuple[object, list]] = {}
+    with single_threaded_opencv(), DetectorPool(cfg, workers) as pool:
+        def submit(source: tuple[str, Any]):
+            name, item = source
+            return None if name == "audio" else pool.submit(name, item.image)
+
+        for (name, item), fut in ahead(merged(cameras, mic), submit, 40):
+            stamp = item.stamp_s
+            while t_decide <= stamp:
+                pipe.decide(t_decide)
+                t_decide += period
+            if fut is None:
+                pipe.audio(item)
+                end = max(end, stamp + item.samples.shape[0] / item.sample_rate_hz)
+                continue
+            pending[name] = (item, fut.result()[1])
             if len(pending) == len(cameras):  # a frame from every camera: one batch
-                frames = list(pending.values())
-                results = pipe.frames(stamp, frames)  # type: ignore[arg-type]
+                frames = [f for f, _ in pending.values()]
+                results = pipe.frames(stamp, frames, [d for _, d in pending.values()])
                 if pipe.new_person:
                     pipe.decide(stamp)
                 pending.clear()
@@ -150,7 +166,6 @@ def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone
                     tracks = {p.track_id: p.position_m for p in pipe.persons(stamp)}
                     writer.add(stamp, results, pipe.decision, tracks)
             end = max(end, stamp)
-        pull(name)
     if writer is not None:
         writer.close()
     return replay_summary(pipe, end, t_decide)
@@ -201,44 +216,26 @@ def _run_log(args: argparse.Namespace, cfg: RobotConfig) -> int:
 def detected(reader, pool, lookahead: int = 40) -> Iterator[tuple[Any, list | None]]:
     """The log's messages in order; camera images decoded and their faces found on ``pool``
     (a DetectorPool), up to ``lookahead`` messages (about 0.2 s of log) ahead, enough that
-    both workers stay busy while the belief waits on one image. A JPEG that does not decode ends
-    the replay there, marked as damage on ``reader``."""
+    both workers stay busy while the belief waits on one image. A JPEG that does not decode
+    ends the replay there, marked as damage on ``reader``."""
     from app.log_reader import LogMessage
+    from perception.detector_pool import ahead
 
-    pending: deque = deque()
+    def submit(msg: LogMessage):
+        if not msg.topic.startswith("/camera/"):
+            return None
+        return pool.submit(msg.topic.split("/")[2], msg.payload.decode)
 
-    def take() -> tuple[Any, list | None] | None:
-        msg, fut = pending.popleft()
+    for msg, fut in ahead(reader.messages(decode_images=False), submit, lookahead):
         if fut is None:
-            return msg, None
+            yield msg, None
+            continue
         try:
             image, dets = fut.result()
         except ValueError as exc:
             reader.mark_damage(msg.topic, msg.stamp_s, exc)
-            return None
-        return LogMessage(msg.topic, msg.stamp_s, image), dets
-
-    try:
-        for msg in reader.messages(decode_images=False):
-            fut = None
-            if msg.topic.startswith("/camera/"):
-                fut = pool.submit(msg.topic.split("/")[2], msg.payload.decode)
-            pending.append((msg, fut))
-            while pending and (pending[0][1] is None or pending[0][1].done()
-                               or len(pending) > lookahead):
-                item = take()
-                if item is None:
-                    return
-                yield item
-        while pending:
-            item = take()
-            if item is None:
-                return
-            yield item
-    finally:
-        for _, fut in pending:
-            if fut is not None:
-                fut.cancel()
+            return
+        yield LogMessage(msg.topic, msg.stamp_s, image), dets
 
 
 def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,

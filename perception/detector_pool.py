@@ -10,9 +10,11 @@ With OpenCV held to one thread per call the detections are bit-reproducible.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Iterator
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -21,6 +23,7 @@ from config.schema import RobotConfig
 from perception.faces import Detection, FaceDetector, make_detector
 
 ImageSource = np.ndarray | Callable[[], np.ndarray]  # an image, or a function that makes one
+Item = TypeVar("Item")
 
 
 class DetectorPool:
@@ -70,3 +73,24 @@ def single_threaded_opencv() -> Iterator[None]:
         yield
     finally:
         cv2.setNumThreads(threads)
+
+
+def ahead(items: Iterable[Item], submit: Callable[[Item], Future | None], lookahead: int
+          ) -> Iterator[tuple[Item, Future | None]]:
+    """``items`` in their order, each with the future ``submit`` started for it (None for an
+    item with no work), up to ``lookahead`` items submitted ahead of the one handed out, so
+    the workers run while the caller handles earlier items. Work not yet handed out is
+    cancelled when the caller stops early."""
+    pending: deque[tuple[Item, Future | None]] = deque()
+    try:
+        for item in items:
+            pending.append((item, submit(item)))
+            while pending and (pending[0][1] is None or pending[0][1].done()
+                               or len(pending) > lookahead):
+                yield pending.popleft()
+        while pending:
+            yield pending.popleft()
+    finally:
+        for _, fut in pending:
+            if fut is not None:
+                fut.cancel()

@@ -54,6 +54,24 @@ def test_replay_of_video_and_audio(media, tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text()) == data
 
 
+def test_media_replay_gives_the_same_result_on_one_detector_thread_as_on_two(
+        media, tmp_path: Path) -> None:
+    from app.replay_cmd import replay
+    from config import load_config
+    from hardware.clock import VirtualClock
+    from perception.camera import FakeCamera
+    from perception.microphone import FakeMicrophone
+
+    cfg = load_config()
+    results = []
+    for workers in (2, 1):
+        cameras = {"wide": FakeCamera.from_video("wide", media["wide"], VirtualClock())}
+        mic = FakeMicrophone.from_wav(media["audio"], 0.02, VirtualClock())
+        results.append(replay(cfg, cameras, mic, tmp_path, video=False, workers=workers))
+    assert results[0] == results[1]
+    assert results[0]["frames"] == 75 and results[0]["detections"] >= 70
+
+
 def test_replay_errors_are_one_line(tmp_path: Path) -> None:
     for args, expect in ((["replay"], "error: replay needs"),
                          (["replay", "--wide", "/nope.avi"], "error: /nope.avi: no such file")):
