@@ -52,6 +52,7 @@ def one_trial(cfg: RobotConfig, azimuth_rad: float, appear_s: float = 1.0,
     mic = FakeMicrophone(np.zeros((16000 * 30, 2), np.float32), 16000, 0.02, clock)
     one_cam = replace(cfg, cameras=(cam,))
     pipe = Pipeline(one_cam)
+    pipe.load_detectors()
     drive = AttentionDrive(one_cam)
     table = ActuatorTable.from_config(cfg)
     eye = table.index("eye_yaw_left")

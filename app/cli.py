@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from app.errors import UserError
 from config import ConfigError, RobotConfig, load_config
+from perception.errors import DetectorError
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -54,7 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as err:
         print(err.line(), file=sys.stderr)
         return 2
-    except UserError as err:
+    except (UserError, DetectorError) as err:  # a detector's error names its model file
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

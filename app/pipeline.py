@@ -61,6 +61,12 @@ class Pipeline:
         self.decision: Decision | None = None
         self.new_person = False  # a track was confirmed since the last decision
 
+    def load_detectors(self) -> None:
+        """Build every camera's face detector now (they are built when first needed), so that
+        a model that does not load is named before the robot moves."""
+        for fp in self.cameras.values():
+            _ = fp.detector
+
     def joints(self, stamp_s: float, angles: GazeAngles) -> None:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
         self.history.add(stamp_s, angles)

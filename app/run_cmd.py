@@ -184,6 +184,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     table = ActuatorTable.from_config(cfg)
     drive = AttentionDrive(cfg)
     pipe = Pipeline(cfg)
+    pipe.load_detectors()
     log = None
     if args.record:
         from app.robot_log import LogWriter

@@ -31,6 +31,8 @@ class DetectorPool:
 
     def __init__(self, cfg: RobotConfig, workers: int = 2) -> None:
         self.cfg = cfg
+        for cam in cfg.cameras:  # a model that does not load fails here, not in a worker
+            make_detector(cfg.faces, cam)
         self._local = threading.local()
         self._pool = ThreadPoolExecutor(max_workers=max(1, workers),
                                         thread_name_prefix="detect")

@@ -89,8 +89,16 @@ class FacePerception:
         self.cfg = cfg
         self.camera = camera
         self.model = CameraModel.from_config(camera)
-        self.detector = detector or make_detector(cfg.faces, camera)
+        self._detector = detector
         self.history = history if history is not None else JointHistory()
+
+    @property
+    def detector(self) -> FaceDetector:
+        """The camera's detector, built when first needed: replay and simulation detect on a
+        DetectorPool and never need this one."""
+        if self._detector is None:
+            self._detector = make_detector(self.cfg.faces, self.camera)
+        return self._detector
 
     def measure_frame(self, frame: Frame) -> tuple[list[Detection], list[FaceMeasurement]]:
         """Detections in ``frame`` and their measurements with the pose at its stamp."""

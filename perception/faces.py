@@ -22,13 +22,13 @@ import cv2
 import numpy as np
 
 from config.schema import Camera, Faces
+from perception.errors import DetectorError
 from perception.yunet_ort import YuNetSession
 
+__all__ = ["Detection", "DetectorError", "FaceDetector", "HaarDetector", "YuNetDetector",
+           "default_yunet_model", "make_detector"]
+
 YUNET_MIN_FACE_PX = 20  # YuNet finds faces down to about this size at its input
-
-
-class DetectorError(Exception):
-    """A detector that cannot be built: the message names the model file."""
 
 
 @dataclass(frozen=True)

@@ -139,3 +139,17 @@ def test_bench_latency_json(capsys) -> None:
     assert main(["bench", "latency", "--trials", "1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["found"] == 1 and 0 < data["latency_ms"][0] < 1000
+
+
+@pytest.mark.parametrize("command", [["simulate", "--duration", "1", "--no-video", "--out",
+                                      "{out}"],
+                                     ["bench", "latency", "--trials", "1"]])
+def test_a_face_model_that_does_not_load_is_one_line_before_anything_runs(
+        tmp_path: Path, command: list[str]) -> None:
+    cfg = tmp_path / "robot.yaml"
+    cfg.write_text("faces: {model_path: /nope/yunet.onnx}\n", encoding="utf-8")
+    out = tmp_path / "out"
+    proc = run_cli(*(a.format(out=out) for a in command), "--config", str(cfg))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["error: YuNet model /nope/yunet.onnx: no such file"]
+    assert not (out / "summary.json").exists()
