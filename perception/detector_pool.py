@@ -31,11 +31,15 @@ class DetectorPool:
 
     def __init__(self, cfg: RobotConfig, workers: int = 2) -> None:
         self.cfg = cfg
-        for cam in cfg.cameras:  # a model that does not load fails here, not in a worker
-            make_detector(cfg.faces, cam)
         self._local = threading.local()
         self._pool = ThreadPoolExecutor(max_workers=max(1, workers),
                                         thread_name_prefix="detect")
+        try:  # a model that does not load fails here, not mid-run
+            for cam in cfg.cameras:
+                self._pool.submit(self._detector, cam.name).result()
+        except BaseException:
+            self._pool.shutdown(wait=True)
+            raise
 
     def _detector(self, camera: str) -> FaceDetector:
         detectors = getattr(self._local, "detectors", None)

@@ -55,6 +55,7 @@ def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
     for stride in STRIDES:
         cols, rows = pad_w // stride, pad_h // stride
         cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        assert rows * cols == cls.size, "YuNet output does not match the input size"
         obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
         score = np.sqrt(cls * obj)
         keep = np.flatnonzero(score >= score_threshold)
@@ -62,7 +63,6 @@ def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
             continue
         bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
         r, c = np.divmod(keep, cols)
-        assert rows * cols == cls.size, "YuNet output does not match the input size"
         cx = (c + bbox[:, 0]) * stride
         cy = (r + bbox[:, 1]) * stride
         w = np.exp(bbox[:, 2]) * stride
