@@ -171,13 +171,15 @@ def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone
     return replay_summary(pipe, end, t_decide)
 
 
-def replay_summary(pipe: Pipeline, end_s: float, decided_s: float) -> dict:
-    """What a replay found: counts, the people tracked, and attention per track."""
+def replay_summary(pipe: Pipeline, end_s: float, decided_s: float,
+                   start_s: float = 0.0) -> dict:
+    """What a replay from ``start_s`` to ``end_s`` found: counts, the people tracked, and
+    attention per track."""
     log = pipe.arbiter.focus_log
     shares = attention_share(log, end_s=max(end_s, decided_s)) if log else {}
     counts = pipe.counts
     return {
-        "duration_s": round(end_s, 4),
+        "duration_s": round(end_s - start_s, 4),
         "frames": counts.frames,
         "detections": counts.detections,
         "audio_blocks": counts.audio_blocks,
@@ -252,6 +254,7 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
     gaze = GazeController(cfg)
     fs = cfg.microphones.sample_rate_hz
     period = cfg.attention.arbiter.period_s
+    start: float | None = None  # the first stamp: a live log's clock starts anywhere
     t_decide, end = 0.0, 0.0
     batch: list[Frame] = []
     found: list[list] = []
@@ -278,6 +281,8 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
 
     with single_threaded_opencv(), DetectorPool(cfg, workers) as pool:
         for msg, dets in detected(reader, pool):
+            if start is None:
+                start = t_decide = end = msg.stamp_s
             if batch and (msg.stamp_s != batch[0].stamp_s
                           or not msg.topic.startswith("/camera/")):
                 flush()
@@ -299,4 +304,5 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
         flush()
     if writer is not None:
         writer.close()
-    return {**replay_summary(pipe, end, t_decide), "damage": reader.damage}
+    summary = replay_summary(pipe, end, t_decide, end if start is None else start)
+    return {**summary, "damage": reader.damage}

@@ -131,3 +131,36 @@ def test_export_writes_videos_wav_and_csvs(tmp_path: Path) -> None:
     assert rate == 16000 and samples.shape[1] == 2 and samples.shape[0] > 16000 * 1.5
     header = (out / "joints.csv").read_text().splitlines()[0]
     assert header.startswith("stamp_s,") and "neck_yaw_rad" in header
+
+
+def test_a_live_log_replays_from_its_first_stamp(tmp_path: Path) -> None:
+    """A live log's stamps come from the monotonic clock, hours from zero: the replay spans
+    the log, not the time since zero."""
+    from app.log_reader import LogReader
+    from app.replay_cmd import replay_log
+    from app.robot_log import LogWriter
+    from config import load_config
+    from config.loader import default_text
+    from gaze.gaze_controller import GazeController
+
+    cfg = load_config()
+    names = list(GazeController(cfg).actuators)
+    frame, _ = placed_face("astronaut", 90, 765, 582, np.random.default_rng(3), _photo("coffee"))
+    voice, _ = speech_like(2.0, 16000, np.random.default_rng(2))
+    t0 = 23_670.25
+    log = tmp_path / "live.mcap"
+    with LogWriter(log, default_text(), clock_name="monotonic") as writer:
+        for k in range(100):  # 2 s: frames at 25 Hz, audio blocks and joints at 50 Hz
+            t = t0 + 0.02 * k
+            if k % 2 == 0:
+                writer.image("wide", t, frame)
+                writer.image("narrow", t, frame)
+            block = voice[320 * k: 320 * (k + 1)]
+            writer.audio(t, np.stack([block, block], axis=1).astype(np.float32), 16000)
+            writer.joints(t, names, [0.0] * len(names))
+    result = replay_log(cfg, LogReader(log), tmp_path, video=False)
+    assert result["duration_s"] == pytest.approx(1.98)
+    assert result["frames"] == 100 and result["detections"] >= 50
+    period = cfg.attention.arbiter.period_s
+    assert abs(result["decisions"] - 1.98 / period) <= 3  # not one per period since zero
+    assert result["tracks"] >= 1
