@@ -31,6 +31,8 @@ from hardware.link import BoardLink, LinkError
 from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from perception.camera import CameraError, FrameSource, VideoCaptureSource
+from perception.detector_pool import DetectorPool
+from perception.errors import DetectorError
 from perception.microphone import (
     FakeMicrophone,
     Microphone,
@@ -140,8 +142,9 @@ def say(text: str) -> None:
 
 def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, FrameSource],
              mic: Microphone, clock: MonotonicClock, stop: threading.Event,
-             log: LockedLog | None = None) -> None:
-    """The perception and attention thread: newest frames, every audio block, decisions."""
+             log: LockedLog | None = None, pool: DetectorPool | None = None) -> None:
+    """The perception and attention thread: newest frames, every audio block, decisions.
+    With a detector ``pool``, the cameras' frames are detected side by side on it."""
     period = pipe.cfg.attention.arbiter.period_s
     next_decision = clock.now()
     while not stop.is_set():
@@ -152,7 +155,11 @@ def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, Fr
                 log.audio(block.stamp_s, block.samples, block.sample_rate_hz)
         frames = [f for f in (cam.read(0.0) for cam in cameras.values()) if f is not None]
         if frames:
-            pipe.frames(max(f.stamp_s for f in frames), frames)
+            found = None
+            if pool is not None:
+                futures = [pool.submit(f.camera, f.image) for f in frames]
+                found = [fut.result()[1] for fut in futures]
+            pipe.frames(max(f.stamp_s for f in frames), frames, found)
             if log is not None:
                 for f in frames:
                     log.image(f.camera, f.stamp_s, f.image)
@@ -184,7 +191,12 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     table = ActuatorTable.from_config(cfg)
     drive = AttentionDrive(cfg)
     pipe = Pipeline(cfg)
-    pipe.load_detectors()
+    try:  # builds every camera's detector: a model that does not load fails before any move
+        pool = DetectorPool(cfg, workers=len(cfg.cameras))
+    except DetectorError:
+        for dev in (*cameras.values(), mic, link):
+            dev.close()
+        raise
     log = None
     if args.record:
         from app.robot_log import LogWriter
@@ -193,6 +205,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
         try:
             log = LockedLog(LogWriter(args.record, default_text(), clock_name="monotonic"))
         except OSError as exc:
+            pool.close()
             for dev in (*cameras.values(), mic, link):
                 dev.close()
             raise UserError(f"{args.record}: cannot write: {exc.strerror}") from None
@@ -211,7 +224,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     stop = threading.Event()
     worker = threading.Thread(target=perceive, name="perception", daemon=True,
                               args=(pipe, None if args.still else drive, cameras, mic, clock,
-                                    stop, log))
+                                    stop, log, pool))
     old_term = signal.signal(signal.SIGTERM, lambda *_: loop.stop())
     worker.start()
     cycles = None if args.duration is None else int(args.duration / cfg.control_period_s)
@@ -223,6 +236,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
         signal.signal(signal.SIGTERM, old_term)
         stop.set()
         worker.join(timeout=2.0)
+        pool.close()
         for cam in cameras.values():
             cam.close()
         mic.close()
