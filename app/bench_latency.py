@@ -24,6 +24,7 @@ from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from perception.camera import FakeCamera
 from perception.camera_model import CameraModel
+from perception.detector_pool import DetectorPool
 from perception.microphone import FakeMicrophone
 
 
@@ -52,12 +53,12 @@ def one_trial(cfg: RobotConfig, azimuth_rad: float, appear_s: float = 1.0,
     mic = FakeMicrophone(np.zeros((16000 * 30, 2), np.float32), 16000, 0.02, clock)
     one_cam = replace(cfg, cameras=(cam,))
     pipe = Pipeline(one_cam)
-    pipe.load_detectors()
     drive = AttentionDrive(one_cam)
     table = ActuatorTable.from_config(cfg)
     eye = table.index("eye_yaw_left")
     first: dict[str, float] = {}
-    with BoardEmulator(table, cfg.control_period_s, seed=seed) as emu:
+    with BoardEmulator(table, cfg.control_period_s, seed=seed) as emu, \
+            DetectorPool(one_cam, workers=1) as pool:
         link = SerialLink(table, replace(cfg.board, port=emu.port))
 
         def controller(state: LoopState):
@@ -83,7 +84,7 @@ def one_trial(cfg: RobotConfig, azimuth_rad: float, appear_s: float = 1.0,
         camera.open()
         mic.open()
         worker = threading.Thread(target=perceive, args=(pipe, drive, {"wide": camera}, mic,
-                                                         clock, stop), daemon=True)
+                                                         clock, stop, pool), daemon=True)
         worker.start()
         try:
             loop.run(cycles=int((appear_s + 3.0) / cfg.control_period_s), shutdown=False)

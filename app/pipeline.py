@@ -61,30 +61,20 @@ class Pipeline:
         self.decision: Decision | None = None
         self.new_person = False  # a track was confirmed since the last decision
 
-    def load_detectors(self) -> None:
-        """Build every camera's face detector now (they are built when first needed), so that
-        a model that does not load is named before the robot moves."""
-        for fp in self.cameras.values():
-            _ = fp.detector
-
     def joints(self, stamp_s: float, angles: GazeAngles) -> None:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
         self.history.add(stamp_s, angles)
 
     def frames(self, stamp_s: float, frames: list[Frame],
-               detections: list[list[Detection]] | None = None) -> list[FrameResult]:
-        """Frames of the cameras taken together at about ``stamp_s``; ``detections`` (one list
-        per frame) when they were found beforehand, e.g. on a DetectorPool."""
+               detections: list[list[Detection]]) -> list[FrameResult]:
+        """Frames of the cameras taken together at about ``stamp_s``, with the faces found in
+        each (one list per frame, on a DetectorPool)."""
         measurements: list[FaceMeasurement] = []
         results = []
         views = []
-        for k, frame in enumerate(frames):
+        for frame, dets in zip(frames, detections, strict=True):
             fp = self.cameras[frame.camera]
-            if detections is None:
-                dets, ms = fp.measure_frame(frame)
-            else:
-                dets = detections[k]
-                ms = fp.measurements(frame, dets)
+            ms = fp.measurements(frame, dets)
             results.append(FrameResult(frame, tuple(dets), tuple(ms)))
             measurements.extend(ms)
             views.append(camera_view(self.cfg, fp.camera, self.history.at(frame.stamp_s),

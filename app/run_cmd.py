@@ -142,9 +142,9 @@ def say(text: str) -> None:
 
 def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, FrameSource],
              mic: Microphone, clock: MonotonicClock, stop: threading.Event,
-             log: LockedLog | None = None, pool: DetectorPool | None = None) -> None:
-    """The perception and attention thread: newest frames, every audio block, decisions.
-    With a detector ``pool``, the cameras' frames are detected side by side on it."""
+             pool: DetectorPool, log: LockedLog | None = None) -> None:
+    """The perception and attention thread: newest frames (the cameras' detected side by
+    side on ``pool``), every audio block, decisions."""
     period = pipe.cfg.attention.arbiter.period_s
     next_decision = clock.now()
     while not stop.is_set():
@@ -155,11 +155,9 @@ def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, Fr
                 log.audio(block.stamp_s, block.samples, block.sample_rate_hz)
         frames = [f for f in (cam.read(0.0) for cam in cameras.values()) if f is not None]
         if frames:
-            found = None
-            if pool is not None:
-                futures = [pool.submit(f.camera, f.image) for f in frames]
-                found = [fut.result()[1] for fut in futures]
-            pipe.frames(max(f.stamp_s for f in frames), frames, found)
+            futures = [pool.submit(f.camera, f.image) for f in frames]
+            pipe.frames(max(f.stamp_s for f in frames), frames,
+                        [fut.result()[1] for fut in futures])
             if log is not None:
                 for f in frames:
                     log.image(f.camera, f.stamp_s, f.image)
@@ -224,7 +222,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     stop = threading.Event()
     worker = threading.Thread(target=perceive, name="perception", daemon=True,
                               args=(pipe, None if args.still else drive, cameras, mic, clock,
-                                    stop, log, pool))
+                                    stop, pool, log))
     old_term = signal.signal(signal.SIGTERM, lambda *_: loop.stop())
     worker.start()
     cycles = None if args.duration is None else int(args.duration / cfg.control_period_s)

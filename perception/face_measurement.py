@@ -94,8 +94,8 @@ class FacePerception:
 
     @property
     def detector(self) -> FaceDetector:
-        """The camera's detector, built when first needed: replay and simulation detect on a
-        DetectorPool and never need this one."""
+        """The camera's detector, built when first needed: the application's pipeline
+        detects on a DetectorPool and never needs this one."""
         if self._detector is None:
             self._detector = make_detector(self.cfg.faces, self.camera)
         return self._detector

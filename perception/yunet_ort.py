@@ -1,4 +1,4 @@
-"""YuNet on onnxruntime: the same network and decoding as ``cv2.FaceDetectorYN``, about 2.5x
+"""YuNet on onnxruntime: the same network and decoding as ``cv2.FaceDetectorYN``, about 2.3x
 faster on one core than OpenCV's DNN, which is most of the cost of replay.
 
 The 2023mar model declares a fixed 640x640 input, but its graph only reshapes to (1, -1, k)
