@@ -15,6 +15,7 @@ from app.errors import UserError
 from app.pipeline import FrameResult
 from attention.metrics import attention_share
 from attention.records import Decision
+from attention.speaker_metrics import speaker_attention
 
 T = TypeVar("T")
 SERIES_CAPACITY = 4000  # samples a thinned series keeps at most (a 40 s run has 500)
@@ -175,8 +176,37 @@ def plot_joints(path: Path, joints: Sequence[tuple[float, dict[str, float]]]) ->
     return save_figure(fig, path)
 
 
-def summary(duration_s: float, counts, log, loop_summary: dict) -> dict:
-    """The run's figures, rounded so that the same run gives the same bytes."""
+def speech_turns(spec, end_s: float, repeat: bool) -> list[tuple[str, float, float]]:
+    """The world's speech turns (who, start_s, end_s) up to ``end_s``, the scenario played
+    again every ``duration_s`` when it repeats."""
+    turns = []
+    periods = math.ceil(end_s / spec.duration_s) if repeat else 1
+    for k in range(max(periods, 1)):
+        offset = k * spec.duration_s
+        turns += [(p.name, offset + a, offset + b) for p in spec.people for a, b in p.speaking
+                  if offset + a < end_s]
+    return sorted(turns, key=lambda turn: turn[1])
+
+
+def speaker_summary(focus_log, turns, end_s: float) -> dict:
+    """``attention.speaker_metrics`` of a run as summary figures."""
+    sa = speaker_attention(focus_log, turns, end_s)
+    lat = [x for x in sa.latencies_s if math.isfinite(x)]
+    return {"share": round(sa.share, 4) if math.isfinite(sa.share) else None,
+            "speech_s": round(sa.speech_s, 2),
+            "latency_ms_median": round(1e3 * sa.latency_median_s, 1)
+            if sa.latencies_s and math.isfinite(sa.latency_median_s) else None,
+            "latencies_ms": [round(1e3 * x, 1) if math.isfinite(x) else None
+                             for x in sa.latencies_s],
+            "speakers_never_reached": len(sa.latencies_s) - len(lat),
+            "turns_away_over_0.3s": sa.turns_away(0.3),
+            "longest_away_s": round(max(sa.away_s, default=0.0), 2)}
+
+
+def summary(duration_s: float, counts, log, loop_summary: dict,
+            turns: Sequence[tuple[str, float, float]] = ()) -> dict:
+    """The run's figures, rounded so that the same run gives the same bytes; ``turns``: the
+    true speech turns, for the speaker-attention figures."""
     metrics = log.tracking.result() if log.tracking.frames else None
     shares = attention_share(log.focus, end_s=duration_s) if log.focus else {}
     latency = {name: round((log.first_eye_command[name] - t0) * 1e3, 1)
@@ -198,6 +228,7 @@ def summary(duration_s: float, counts, log, loop_summary: dict) -> dict:
         "attention_share": {("nobody" if k is None else str(k)): r(v)
                             for k, v in sorted(shares.items(), key=lambda kv: str(kv[0]))},
         "latency_ms": latency,
+        "speaker": speaker_summary(log.focus, turns, duration_s),
         "utterances": [u for _, u in log.utterances],
         "loop": {"cycles": loop_summary["cycles"], "missed": loop_summary["missed"],
                  "controller_errors": loop_summary["controller_errors"],

@@ -98,7 +98,7 @@ def _config_text(args: argparse.Namespace, default: str) -> str:
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
-    from app.sim_outputs import VideoOut, plot_joints, plot_top_view, summary
+    from app.sim_outputs import VideoOut, plot_joints, plot_top_view, speech_turns, summary
     from app.simulation import Simulation
     from app.world import World, load_world
 
@@ -159,7 +159,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         status = 128 + signal.SIGINT if stopped_by[0] == signal.SIGINT else 0
         print(f"simulate: stopped by {stopped_by[0].name} after {duration:g} s; "
               + stats.line(), file=sys.stderr, flush=True)
-    data = summary(duration, sim.pipeline.counts, sim.log, stats.summary())
+    data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
+                   speech_turns(spec, duration, world.repeat))
     files = [write_json(out / "summary.json", data)]
     exhibits = world.exhibits(cfg.exhibits)
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,
@@ -178,6 +179,9 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         print(f"simulated {duration:g} s of {spec.name}{again}: {data['frames']} frames, "
               f"{data['detections']} detections, {data['id_switches']} id switches, position "
               f"RMSE {data['position_rmse_m']} m; attention: {shares}")
+        sp = data["speaker"]
+        print(f"speaker attended {sp['share']} of speech time, voice onset to gaze median "
+              f"{sp['latency_ms_median']} ms, {sp['turns_away_over_0.3s']} turns away > 0.3 s")
         print(f"wrote {len(files)} files to {out}/: " + ", ".join(Path(f).name for f in files))
         print(progress.memory_line())
     return status

@@ -1,9 +1,12 @@
 """The attention arbiter: whom (or which exhibit) to look at, with hysteresis, a minimum dwell,
 glances at the others, engagement modes, and exhibits explained now and then.
 
-Each step (every ``arbiter.period_s``) every person gets an importance from weighted terms:
-speaking (strongest), proximity 1/(1 + distance), neglect (seconds since last attended, capped
-at 10), newly appeared (decaying over 2 s) and in view (seen within the last 0.5 s). The
+The speaker comes first: while someone speaks, the gaze is on the person who has the floor
+(the visible speaker whose speech began last; an unseen voice only while no visible person
+speaks), switching at once when another begins to speak, and there are no glances. In the
+pauses, each step (every ``arbiter.period_s``) every person gets an importance from weighted
+terms: speaking (strongest), proximity 1/(1 + distance), neglect (seconds since last attended,
+capped at 10), newly appeared (decaying over 2 s) and in view (seen within 0.5 s). The
 focus moves to the most important person when that person beats the focus by the hysteresis
 after the minimum dwell; a new speaker needs only a third of the dwell. Modes, after NAOqi's
 engagement modes: ``engaged`` keeps the focus until that person is gone and never glances;
@@ -38,6 +41,8 @@ class PersonLike(Protocol):
     first_seen_s: float
     last_seen_s: float
     unseen_speaker: bool
+    voice_onset_s: float
+    last_voice_s: float
 
 
 @dataclass
@@ -148,10 +153,34 @@ class Arbiter:
         if not self.focus_log or self.focus_log[-1][1] != track_id:
             self.focus_log.append((t_s, track_id))
 
+    def _floor(self, t_s: float, people: dict[int, PersonLike]) -> PersonLike | None:
+        """Who has the floor: among the speaking people (the visible ones if any speaks, an
+        unseen voice only if none does), the one whose speech began last, counted once it
+        has lasted ``speaker_confirm_s``; the focus keeps it unless another began later."""
+        speakers = [q for q in people.values() if q.speaking]
+        pool = [q for q in speakers if not q.unseen_speaker] or speakers
+        if not pool:
+            return None
+
+        def onset(q: PersonLike) -> float:
+            established = q.last_voice_s - q.voice_onset_s >= self.p.speaker_confirm_s
+            return q.voice_onset_s if established else -math.inf
+
+        latest = max(pool, key=lambda q: (onset(q), self.importance(q, t_s)))
+        focus = people.get(self.focus) if self.focus is not None else None
+        if focus is not None and focus in pool and onset(latest) <= onset(focus):
+            return focus
+        return latest
+
     def _choose_focus(self, t_s: float, people: dict[int, PersonLike]) -> None:
         if self.focus is not None and self.focus not in people:
             self.focus = None  # the focus is gone (deleted)
         if not people:
+            return
+        speaker = self._floor(t_s, people) if self.mode != "engaged" else None
+        if speaker is not None:  # the speaker first, at once: no dwell, no hysteresis
+            if speaker.track_id != self.focus:
+                self._set_focus(speaker.track_id, t_s)
             return
         scores = {i: self.importance(q, t_s) for i, q in people.items()}
         best = max(scores, key=scores.__getitem__)
@@ -178,6 +207,11 @@ class Arbiter:
 
     def _glance(self, t_s: float, people: dict[int, PersonLike]) -> int | None:
         if self.mode == "engaged":
+            return None
+        if any(q.speaking for q in people.values()):  # glances only in pauses of speech
+            if self.glance is not None:
+                self.glance = None
+                self.last_attended[self.focus] = t_s  # type: ignore[index]
             return None
         if self.glance is not None:
             who, until = self.glance

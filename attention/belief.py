@@ -14,11 +14,15 @@ view until too uncertain to take faces directly (``REACQUIRE_SIGMA_M``) is found
 merging: the new track that its person's faces start is folded into it on confirmation,
 and the old id stays.
 
-A voiced sound that gates with a track updates it and marks it speaking; otherwise it starts
-an "unseen speaker" hypothesis on the front bearing (at ``person_height_m`` on the measured
-cone), which a face found there takes over. Since the microphone pair cannot tell front from
-back, a hypothesis looked at and not found is moved once to the mirror position behind the
-pair before it is given up.
+Voiced sound blocks are credited to the person who best explains the voice over a short
+window (``attention.voice``: cone angles against each track, and the faces' mouth motion),
+which is marked speaking and, where the cone angle gates, updated. Only when no track
+explains the voice over several blocks does it start an "unseen speaker" hypothesis on the
+front bearing (at ``person_height_m`` on the measured cone), which a face found there takes
+over. A hypothesis whose cone a visible face explains is merged into that face's track.
+Since the microphone pair cannot tell front from back, a hypothesis looked at and not found
+is moved once to the mirror position behind the pair, but only if no face in view lies
+within ``mirror_clearance_rad`` of its voice's cone (else it is merged into that face).
 
 Every method takes the time of its data: the belief never reads a clock.
 """
@@ -47,10 +51,10 @@ from attention.track import (
     MotionModel,
     Track,
     cone_hx,
-    cone_jacobian,
     healthy,
 )
 from attention.visibility import CameraView, hidden_behind
+from attention.voice import VoiceAttribution, VoiceSettings, visible
 from config.schema import Belief as BeliefSettings
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
@@ -66,7 +70,9 @@ class PersonEstimate:
     and whether they are speaking (heard within ``speaking_hold_s``). ``first_seen_s`` is
     when the track began (seen or heard), ``last_seen_s`` its last face (its start, for a
     speaker not seen yet). ``unseen_speaker``: only heard so far, its range a guess (see
-    ``covariance``); such a hypothesis stays 'tentative' until a face takes it over."""
+    ``covariance``); such a hypothesis stays 'tentative' until a face takes it over.
+    ``voice_onset_s``: when its current (or last) run of speech began, ``last_voice_s`` its
+    last voiced block credited to it (-inf: never heard)."""
 
     track_id: int
     stamp_s: float
@@ -78,6 +84,8 @@ class PersonEstimate:
     first_seen_s: float
     last_seen_s: float
     unseen_speaker: bool
+    voice_onset_s: float = -math.inf
+    last_voice_s: float = -math.inf
 
     @property
     def sigma_m(self) -> float:
@@ -121,11 +129,16 @@ class Belief:
         self.reorder_window_s = reorder_window_s
         self.model = MotionModel(settings.accel_sigma_m_s2, settings.initial_speed_sigma_m_s)
         self.gates = Gates.at(settings.gate_probability)
+        self.voices = VoiceAttribution(VoiceSettings(
+            switch_probability=settings.voice_switch_probability,
+            credit_probability=settings.voice_credit_probability,
+            unseen_blocks=settings.unseen_speaker_blocks,
+            mouth_weight=settings.mouth_weight, gate=self.gates.sound))
         self.counts: dict[str, int] = dict.fromkeys(
             ("face_batches", "faces", "sounds", "unvoiced", "stale", "rejected",
              "refused_updates", "range_outliers", "duplicates", "created", "confirmed", "lost",
              "found_again", "reacquired", "deleted", "unseen_speakers", "takeovers",
-             "flipped"), 0)
+             "flipped", "merged"), 0)
         self.t_s = -math.inf  # the time the belief has been brought to
         self._tracks: list[Track] = []
         self._next_id = 1
@@ -222,6 +235,9 @@ class Belief:
                         self.counts["range_outliers"] += 1
                 else:
                     self.counts["refused_updates"] += 1
+                    continue
+                if m.mouth_activity is not None:
+                    tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
         self._life_cycle(stamp_s, old, hit, seen)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:
@@ -319,7 +335,12 @@ class Belief:
                 tr.misses += 1
                 if tr.status == "tentative":
                     if tr.chances.count(False) > s.confirm_window - s.confirm_hits:
-                        if tr.unseen_speaker and not tr.flipped and tr.mic is not None:
+                        face = self._face_on_cone(tr, stamp_s) if tr.unseen_speaker else None
+                        if face is not None:  # a face in view explains the voice
+                            self._merge_voice(tr, face)
+                            dead.add(tr.id)
+                            self.counts["deleted"] -= 1  # merged, not lost
+                        elif tr.unseen_speaker and not tr.flipped and tr.mic is not None:
                             tr.reflect(*tr.mic)
                             tr.flipped = True
                             tr.chances.clear()
@@ -352,31 +373,70 @@ class Belief:
             return
         self.counts["sounds"] += 1
         self._advance(m.stamp_s)
+        credit = self.voices.step(m, self._tracks)
+        tr = credit.track
+        for hypothesis, face in credit.merges:
+            if hypothesis in self._tracks:
+                self._merge_voice(hypothesis, face)
+                self._tracks.remove(hypothesis)
+                tr = face if tr is hypothesis else tr
+        if credit.start_unseen:
+            tr = self._unseen_speaker(m)
+            self.voices.adopt(tr.id)
+        elif tr is None:
+            return  # not yet clear whose voice it is
+        elif credit.gated:
+            self._cone_update(tr, m)
+        self._credit(tr, m)
+
+    def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
+        """Update a track with the block's cone angle; a hypothesis keeps its assumed range
+        and height, on its side of the microphones."""
         s = self.settings
-        best: Track | None = None
-        best_cost = math.inf
-        r = m.sigma_rad**2
+        side = side_of(tr.kf.x, m)
+        if not tr.update_cone(m.cone_angle_rad, m.sigma_rad, m.origin_m, m.axis_m):
+            self.counts["refused_updates"] += 1
+            return
+        if tr.unseen_speaker:
+            tr.anchor(m.origin_m, s.unseen_speaker_distance_m, s.person_height_m)
+            if side * side_of(tr.kf.x, m) < 0.0:  # stepped past endfire: stay on its side
+                tr.reflect(m.origin_m, m.axis_m)
+        tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
+
+    def _credit(self, tr: Track, m: SoundMeasurement) -> None:
+        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet)."""
+        if m.stamp_s > tr.speaking_until_s:
+            tr.voice_onset_s = m.stamp_s
+        tr.last_voice_s = m.stamp_s
+        tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
+        tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
+        tr.voice_cones.append(m.cone_angle_rad)
+
+    def _merge_voice(self, hypothesis: Track, face: Track) -> None:
+        """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's
+        track (the caller removes the hypothesis)."""
+        face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
+            if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
+        face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)
+        face.speaking_until_s = max(face.speaking_until_s, hypothesis.speaking_until_s)
+        self.voices.merge(hypothesis.id, face.id)
+        self.counts["merged"] += 1
+
+    def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
+        """The visible face track nearest the hypothesis' recent voice cones, if one lies
+        within ``mirror_clearance_rad`` of any of them; None if none does."""
+        if hypothesis.mic is None or not hypothesis.voice_cones:
+            return None
+        origin, axis = hypothesis.mic
+        best, best_gap = None, self.settings.mirror_clearance_rad
         for tr in self._tracks:
-            h = cone_jacobian(tr.kf.x, m.origin_m, m.axis_m)[0, :3]
-            var = float(h @ tr.kf.P[:3, :3] @ h) + r
-            y = m.cone_angle_rad - float(cone_hx(tr.kf.x, m.origin_m, m.axis_m)[0])
-            d2 = y * y / var
-            if d2 <= self.gates.sound and d2 + math.log(var) < best_cost:
-                best, best_cost = tr, d2 + math.log(var)
-        if best is None:
-            best = self._unseen_speaker(m)
-        else:
-            side = side_of(best.kf.x, m)
-            if not best.update_cone(m.cone_angle_rad, m.sigma_rad, m.origin_m, m.axis_m):
-                self.counts["refused_updates"] += 1
-                return
-            if best.unseen_speaker:
-                best.anchor(m.origin_m, s.unseen_speaker_distance_m, s.person_height_m)
-                if side * side_of(best.kf.x, m) < 0.0:  # stepped past endfire: stay on its side
-                    best.reflect(m.origin_m, m.axis_m)
-        best.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
-        best.speaking_until_s = m.stamp_s + s.speaking_hold_s
-        best.mic = (tuple(m.origin_m), tuple(m.axis_m))
+            if tr is hypothesis or not visible(tr, t_s):
+                continue
+            cone = float(cone_hx(tr.kf.x, origin, axis)[0])
+            gap = min(abs(cone - c) for c in hypothesis.voice_cones)
+            if gap <= best_gap:
+                best, best_gap = tr, gap
+        return best
 
     def _unseen_speaker(self, m: SoundMeasurement) -> Track:
         """A speaker heard but not seen: on the front bearing at the usual distance and
@@ -417,7 +477,8 @@ class Belief:
             covariance=tuple(_vec(row) for row in cov),  # type: ignore[arg-type]
             status=tr.status, speaking=t_s <= tr.speaking_until_s,
             first_seen_s=tr.first_seen_s, last_seen_s=tr.last_seen_s,
-            unseen_speaker=tr.unseen_speaker)
+            unseen_speaker=tr.unseen_speaker, voice_onset_s=tr.voice_onset_s,
+            last_voice_s=tr.last_voice_s)
 
     def persons(self, t_s: float) -> list[PersonEstimate]:
         """Every live track predicted to ``t_s`` (the stored state is not changed; a track

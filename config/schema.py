@@ -282,6 +282,11 @@ class Belief:
     view_margin_m: float = field(0.15, ge=0)  # ... nor nearer a view's side than this
     occlusion_radius_m: float = field(0.2, ge=0)  # ... nor this near behind a nearer person
     person_height_m: float = field(1.6, gt=0)  # assumed mouth/face height of an unseen speaker
+    voice_switch_probability: float = field(0.05, gt=0, lt=1)  # per voiced block
+    voice_credit_probability: float = field(0.5, gt=0, lt=1)  # a voice goes to a track this sure
+    unseen_speaker_blocks: int = field(5, ge=1)  # blocks no track explains: an unseen speaker
+    mouth_weight: float = field(1.0, ge=0)  # weight of the mouth's motion against the voice
+    mirror_clearance_rad: float = field(0.15, ge=0)  # no face this near the cone: try behind
 
     def validate(self, path: str) -> None:
         if self.confirm_hits > self.confirm_window:
@@ -305,6 +310,7 @@ class Arbiter:
     min_dwell_s: float = field(1.5, ge=0)
     glance_after_s: float = field(5.0, gt=0)
     glance_s: float = field(0.7, gt=0)
+    speaker_confirm_s: float = field(0.1, ge=0)  # speech this long takes the floor
     explain_every_s: float = field(45.0, ge=0)  # 0: only when asked
     explain_s: float = field(3.0, gt=0)
 

@@ -15,6 +15,8 @@ class FaceMeasurement:
 
     ``covariance`` is over (azimuth_rad, elevation_rad, range_m); ``box_px`` is the detector's
     box (x, y, w, h) in the image; ``origin_m`` the camera's position at capture time.
+    ``mouth_activity`` in [0, 1]: how much the mouth moved lately (visual speech activity),
+    None where it could not be measured (a new face, no landmarks).
     """
 
     stamp_s: float
@@ -26,6 +28,7 @@ class FaceMeasurement:
     origin_m: Vec3
     score: float
     box_px: tuple[float, float, float, float]
+    mouth_activity: float | None = None
 
     def position_m(self) -> Vec3:
         """The face's position in the global frame (origin + range along the bearing)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import pytest
@@ -21,6 +22,13 @@ class Person:
     first_seen_s: float = 0.0
     last_seen_s: float = 1e9
     unseen_speaker: bool = False
+    voice_onset_s: float = -math.inf
+    last_voice_s: float = -math.inf
+
+
+def talking(person: Person, onset_s: float, now_s: float) -> Person:
+    """``person`` speaking since ``onset_s``, heard last at ``now_s``."""
+    return replace(person, speaking=True, voice_onset_s=onset_s, last_voice_s=now_s)
 
 
 def arbiter(**arbiter_settings) -> Arbiter:
@@ -61,11 +69,16 @@ def test_dwell_and_hysteresis_hold_the_focus() -> None:
     speaker_b = replace(B, speaking=True)
     run(arb, [A, speaker_b], 3.0, 3.1)
     assert arb.focus == 2 and arb.focus_since_s == pytest.approx(3.0)
-    # a closer, newer speaker is more important, but the focus dwells 1.5 s first
-    c = Person(3, (0.8, 0.1, 1.5), speaking=True, first_seen_s=3.2)
-    steps = run(arb, [A, speaker_b, c], 3.12, 6.0)
-    before = [d.focus_id for t, d in steps if t < 4.5 - 1e-9]
-    assert set(before) == {2}
+    # B's speech took the focus; after it, a closer, newer person is more important, but
+    # the focus dwells 1.5 s first
+    arb = arbiter(glance_after_s=100.0, weight_neglect=0.0)
+    run(arb, [A], 0.0, 3.0)
+    run(arb, lambda t: [A, talking(B, 3.0, t)], 3.0, 3.2)
+    since = arb.focus_since_s
+    assert arb.focus == 2 and 3.0 <= since < 3.2
+    c = Person(3, (0.8, 0.1, 1.5), first_seen_s=3.2)
+    steps = run(arb, [A, B, c], 3.2, 6.0)
+    assert {d.focus_id for t, d in steps if t < since + 1.5 - 1e-9} == {2}
     assert steps[-1][1].focus_id == 3
     # within the hysteresis nobody takes over
     arb = arbiter(glance_after_s=100.0, weight_neglect=0.0, weight_new=0.0, hysteresis=0.5)
@@ -78,9 +91,8 @@ def test_dwell_and_hysteresis_hold_the_focus() -> None:
 
 
 def test_glances_at_the_configured_rate() -> None:
-    arb = arbiter(glance_after_s=2.0, glance_s=0.6, weight_speaking=10.0)
-    speaker = replace(A, speaking=True)
-    steps = run(arb, [speaker, B], 0.0, 30.0)
+    arb = arbiter(glance_after_s=2.0, glance_s=0.6, weight_neglect=0.0)
+    steps = run(arb, [A, B], 0.0, 30.0)  # nobody speaks; A, nearer, keeps the focus
     glances = [t for (t, d), (_, prev) in zip(steps[1:], steps) if d.gaze.reason == "glance"
                and prev.gaze.reason != "glance"]
     assert 6 <= len(glances) <= 12  # one every ~ dwell + glance_after + glance
@@ -158,3 +170,49 @@ def test_people_who_came_and_went_are_forgotten() -> None:
         run(arb, [replace(A, track_id=10 + k, first_seen_s=k * 0.4)], k * 0.4, (k + 1) * 0.4)
     assert arb.focus == 309
     assert len(arb.last_attended) <= 2 + 16  # bounded by the people present, not the past
+
+
+def test_the_gaze_stays_on_a_visible_speaker_without_glances() -> None:
+    """While A speaks, neither a nearer, newer person, nor an unseen voice that began
+    earlier, nor the urge to glance takes the gaze away."""
+    arb = arbiter(glance_after_s=1.0, glance_s=0.5)
+    near = Person(3, (0.7, -0.2, 1.5), first_seen_s=2.0)
+    voice = Person(9, (0.5, 2.0, 1.6), status="tentative", first_seen_s=0.5, last_seen_s=-1.0,
+                   unseen_speaker=True)
+
+    def people(t: float) -> list:
+        speaking = t < 10.0
+        return [talking(A, 1.0, t) if speaking else A, B, near,
+                talking(voice, 0.5, t) if speaking else voice]
+
+    steps = run(arb, people, 1.0, 14.0)
+    during = [d for t, d in steps if 1.2 <= t < 10.0]
+    assert all(d.gaze.track_id == 1 and d.gaze.reason == "speaking" for d in during)
+    # in the pause the gaze goes round the others again
+    assert any(d.gaze.track_id != 1 for t, d in steps if t >= 10.0)
+
+
+def test_an_unseen_voice_has_the_floor_only_while_no_visible_person_speaks() -> None:
+    arb = arbiter(glance_after_s=100.0)
+    voice = Person(9, (0.5, 2.0, 1.6), status="tentative", first_seen_s=0.0, last_seen_s=-1.0,
+                   unseen_speaker=True)
+    steps = run(arb, lambda t: [A, talking(voice, 0.0, t)], 0.0, 1.0)
+    assert steps[-1][1].gaze.track_id == 9
+    steps = run(arb, lambda t: [talking(A, 1.0, t), talking(voice, 0.0, t)], 1.0, 2.0)
+    assert steps[-1][1].gaze.track_id == 1 and steps[-1][1].gaze.reason == "speaking"
+
+
+def test_a_new_speaker_takes_the_gaze_at_once() -> None:
+    """B starts to speak while A still talks: once B's speech has lasted
+    ``speaker_confirm_s`` the gaze goes to B, with no dwell; a blip shorter than that does
+    not take it."""
+    arb = arbiter(glance_after_s=100.0)
+    confirm = arb.p.speaker_confirm_s
+    run(arb, lambda t: [talking(A, 0.0, t), B], 0.0, 3.0)
+    assert arb.focus == 1
+    blip = run(arb, lambda t: [talking(A, 0.0, t), talking(B, 3.0, 3.0)], 3.0, 4.0)
+    assert all(d.gaze.track_id == 1 for _, d in blip)
+    steps = run(arb, lambda t: [talking(A, 0.0, t), talking(B, 4.0, t)], 4.0, 5.0)
+    first = next(t for t, d in steps if d.gaze.track_id == 2)
+    assert first - 4.0 <= confirm + 0.08 + 1e-9  # within one arbiter period of confirmation
+    assert all(d.gaze.track_id == 2 for t, d in steps if t > first)

@@ -450,8 +450,11 @@ def test_unseen_speaker_hypothesis_is_taken_over_by_a_face() -> None:
     b, t = confirmed_at(AHEAD)
     speaker = (0.6, 2.3, 1.6)
     assert not wide(t).sees(speaker)
-    b.update_sound(sound_measurement(CFG, LOOK_UP, speaker, t + 0.01, 0.05))
-    (first,) = [p for p in b.persons(t + 0.01) if p.unseen_speaker]
+    need = SETTINGS.unseen_speaker_blocks  # blocks no track explains before a hypothesis
+    for k in range(need):
+        assert not [p for p in b.persons(t) if p.unseen_speaker]
+        b.update_sound(sound_measurement(CFG, LOOK_UP, speaker, t + 0.01 * (k + 1), 0.05))
+    (first,) = [p for p in b.persons(t + 0.01 * need) if p.unseen_speaker]
     assert first.sigma_m == pytest.approx(SETTINGS.unseen_speaker_range_sigma_m, rel=0.05)
     for k in range(20):
         b.update_sound(sound_measurement(CFG, LOOK_UP, speaker, t + 0.02 * (k + 1), 0.05))

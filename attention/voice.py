@@ -1,0 +1,168 @@
+"""Whose voice it is: each voiced sound block credited to the person who best explains the
+voice over a short window, not block by block.
+
+A hidden "who is speaking" state over the live tracks and one more, ``ELSEWHERE`` (a source
+that no track explains), is filtered forward block by block (the forward pass of a hidden
+Markov model):
+
+* under a track, a block's cone angle is a Gaussian about the track's predicted cone angle
+  (its position uncertainty across the cone plus the block's sigma), with a small share of
+  outliers (echoes, a cough); under ELSEWHERE it is uniform over the cone angles;
+* a face whose mouth moves (``FaceMeasurement.mouth_activity``, seen within
+  ``MOUTH_FRESH_S``) is more likely the talker, a still one less: independent evidence that
+  tells apart faces on nearly the same cone;
+* consecutive blocks come from a direction tracker that averages over its memory, so they
+  are far from independent: each block's likelihood is tempered (raised to ``TEMPERING``);
+* between blocks the speaker may change: with ``switch_probability`` per voiced block, and
+  after a silence the state relaxes toward uniform (time constant ``RESET_S``).
+
+The block is credited to the most probable track once that holds ``credit_probability``.
+An unseen-speaker hypothesis is asked for only when ELSEWHERE has been the most probable for
+``unseen_blocks`` voiced blocks in a row: no visible face explained the voice over that time.
+A hypothesis on the same cone as a visible face that explains the voice now is merged into
+that face's track (``merges``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from attention.track import Track, cone_hx, cone_jacobian
+from perception.measurements import SoundMeasurement
+
+ELSEWHERE = 0  # the state "a source no track explains" (track ids start at 1)
+OUTLIER_SHARE = 0.05  # of a speaker's blocks, anywhere on the cone
+TEMPERING = 0.5  # per-block likelihood exponent: blocks overlap in the tracker's memory
+RESET_S = 0.3  # after a silence this long the speaker is mostly open again
+MOUTH_FRESH_S = 0.3  # a mouth seen moving (or still) this recently counts
+VISIBLE_S = 0.5  # a face track seen this recently is visible
+MOUTH_STILL = 0.25  # a fresh mouth score below this: the face is seen not talking
+_UNIFORM = 1.0 / math.pi  # density of a cone angle anywhere in [-pi/2, pi/2]
+
+
+@dataclass(frozen=True)
+class VoiceSettings:
+    """How readily the voice changes hands, is credited, and starts an unseen speaker."""
+
+    switch_probability: float = 0.05  # per voiced block, that another one speaks now
+    credit_probability: float = 0.5  # a track this probable gets the block
+    unseen_blocks: int = 5  # voiced blocks in a row no track explains: an unseen speaker
+    mouth_weight: float = 1.0  # exponent on the mouth's odds of talking
+    gate: float = 6.63  # chi-square (1 dof) gate on the cone angle for a filter update
+
+
+@dataclass(frozen=True)
+class Credit:
+    """What one voiced block says: the track it is credited to (None: undecided), whether its
+    cone angle gates with that track (then it updates the filter), whether no track has
+    explained the voice for long enough to start an unseen speaker, and (hypothesis, face
+    track) pairs to merge."""
+
+    track: Track | None
+    gated: bool
+    start_unseen: bool
+    merges: tuple[tuple[Track, Track], ...]
+
+
+def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
+    """(squared Mahalanobis distance, variance) of the block's cone angle under ``tr``."""
+    x, p = tr.kf.x, tr.kf.P
+    h = cone_jacobian(x, m.origin_m, m.axis_m)[0, :3]
+    var = float(h @ p[:3, :3] @ h) + m.sigma_rad**2
+    y = m.cone_angle_rad - float(cone_hx(x, m.origin_m, m.axis_m)[0])
+    return y * y / var, var
+
+
+def cone_likelihood(d2: float, var: float) -> float:
+    """Density of a cone angle at squared distance ``d2`` of a Gaussian of variance ``var``,
+    mixed with ``OUTLIER_SHARE`` uniform over the cone angles."""
+    gauss = math.exp(-0.5 * d2) / math.sqrt(2.0 * math.pi * var)
+    return (1.0 - OUTLIER_SHARE) * gauss + OUTLIER_SHARE * _UNIFORM
+
+
+def mouth_odds(activity: float, weight: float) -> float:
+    """The likelihood factor of a mouth score in [0, 1]: its odds of talking, 1 at 0.5."""
+    a = min(max(activity, 0.0), 1.0)
+    return ((a + 0.05) / (1.05 - a)) ** weight
+
+
+def visible(tr: Track, t_s: float) -> bool:
+    """A face track whose face was seen within ``VISIBLE_S``."""
+    return not tr.unseen_speaker and t_s - tr.last_seen_s <= VISIBLE_S
+
+
+def mouth_still(tr: Track, t_s: float) -> bool:
+    """The track's mouth was seen lately, and not moving: that face is not the talker."""
+    return (tr.mouth_activity is not None and t_s - tr.mouth_stamp_s <= MOUTH_FRESH_S
+            and tr.mouth_activity < MOUTH_STILL)
+
+
+class VoiceAttribution:
+    """The forward filter of who is speaking (see the module text); ``step`` per voiced
+    block with the belief's live tracks, already predicted to the block's time."""
+
+    def __init__(self, settings: VoiceSettings | None = None) -> None:
+        self.settings = settings or VoiceSettings()
+        self.posterior: dict[int, float] = {ELSEWHERE: 1.0}
+        self._last_s = -math.inf
+        self._elsewhere_run = 0
+
+    def _prior(self, ids: Sequence[int], t_s: float) -> dict[int, float]:
+        """The posterior carried to ``t_s``: kept with 1 - p, spread evenly with p, where p
+        grows from the switch probability toward 1 over a silence."""
+        gap = max(t_s - self._last_s, 0.0)
+        p = self.settings.switch_probability
+        p = 1.0 - (1.0 - p) * math.exp(-gap / RESET_S) if math.isfinite(gap) else 1.0
+        share = p / (len(ids) + 1)
+        old = self.posterior
+        kept = sum(old.get(i, 0.0) for i in (ELSEWHERE, *ids)) or 1.0
+        prior = {i: (1.0 - p) * old.get(i, 0.0) / kept + share for i in ids}
+        prior[ELSEWHERE] = (1.0 - p) * old.get(ELSEWHERE, 0.0) / kept + share
+        return prior
+
+    def step(self, m: SoundMeasurement, tracks: Sequence[Track]) -> Credit:
+        s = self.settings
+        ids = [tr.id for tr in tracks]
+        prior = self._prior(ids, m.stamp_s)
+        self._last_s = m.stamp_s
+        post = {ELSEWHERE: prior[ELSEWHERE] * _UNIFORM**TEMPERING}
+        fits: dict[int, float] = {}
+        for tr in tracks:
+            d2, var = cone_fit(tr, m)
+            fits[tr.id] = d2
+            lik = cone_likelihood(d2, var)
+            if tr.mouth_activity is not None and m.stamp_s - tr.mouth_stamp_s <= MOUTH_FRESH_S:
+                lik *= mouth_odds(tr.mouth_activity, s.mouth_weight)
+            post[tr.id] = prior[tr.id] * lik**TEMPERING
+        total = sum(post.values())
+        self.posterior = {i: v / total for i, v in post.items()} if total > 0 else prior
+        best = max(tracks, key=lambda tr: self.posterior[tr.id], default=None)
+        lead = self.posterior[best.id] if best is not None else 0.0
+        if self.posterior[ELSEWHERE] > lead:
+            self._elsewhere_run += 1
+        else:
+            self._elsewhere_run = 0
+        start = self._elsewhere_run >= s.unseen_blocks
+        if start:
+            self._elsewhere_run = 0
+        credited = best if best is not None and lead >= s.credit_probability else None
+        faces = [tr for tr in tracks if visible(tr, m.stamp_s) and fits[tr.id] <= s.gate
+                 and not mouth_still(tr, m.stamp_s)]
+        merges = tuple(
+            (h, min(faces, key=lambda f: fits[f.id])) for h in tracks
+            if h.unseen_speaker and faces and fits[h.id] <= s.gate)
+        return Credit(credited, credited is not None and fits[credited.id] <= s.gate, start,
+                      merges)
+
+    def adopt(self, new_id: int, share: float = 0.8) -> None:
+        """A hypothesis started for the voice now takes ``share`` of ELSEWHERE's mass."""
+        moved = self.posterior.get(ELSEWHERE, 0.0) * share
+        self.posterior[ELSEWHERE] = self.posterior.get(ELSEWHERE, 0.0) - moved
+        self.posterior[new_id] = self.posterior.get(new_id, 0.0) + moved
+
+    def merge(self, gone_id: int, into_id: int) -> None:
+        """A merged track's mass goes to the track it was merged into."""
+        self.posterior[into_id] = (self.posterior.get(into_id, 0.0)
+                                   + self.posterior.pop(gone_id, 0.0))

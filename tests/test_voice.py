@@ -1,0 +1,226 @@
+"""Whose voice it is: credit over a window, visual speech activity, and the rules for
+unseen-speaker hypotheses (started late, merged into a face that explains them, mirrored
+behind the robot only when no face in view lies near the voice's cone)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from attention.belief import Belief
+from attention.scenarios import LOOK_UP, microphone_pose, sound_measurement
+from attention.visibility import camera_view
+from attention.voice import cone_likelihood, mouth_odds
+from config import load_config
+from gaze.kinematics import GazeAngles
+from perception.measurements import FaceMeasurement
+
+CFG = load_config()
+SETTINGS = CFG.attention.belief
+DT = 0.04  # camera period
+BLOCK = 0.02  # audio block
+
+
+def face(point, origin, stamp_s: float, mouth: float | None = None) -> FaceMeasurement:
+    d = np.asarray(point, dtype=float) - np.asarray(origin, dtype=float)
+    rng = float(np.linalg.norm(d))
+    cov = ((0.004**2, 0.0, 0.0), (0.0, 0.004**2, 0.0), (0.0, 0.0, (0.128 * rng) ** 2))
+    return FaceMeasurement(stamp_s, "wide", math.atan2(d[1], d[0]),
+                           math.atan2(d[2], math.hypot(d[0], d[1])), rng, cov,
+                           tuple(float(v) for v in origin), 0.9, (0.0, 0.0, 30.0, 30.0),
+                           mouth)
+
+
+def see(b: Belief, points, t: float, angles: GazeAngles = LOOK_UP,
+        mouths: dict[int, float] | None = None) -> None:
+    """One wide-camera batch with a face at each of ``points`` (mouth scores by index)."""
+    v = camera_view(CFG, "wide", angles, t)
+    b.update_faces(t, [face(p, v.origin_m, t, (mouths or {}).get(i))
+                       for i, p in enumerate(points)], [v])
+
+
+def hear(b: Belief, source, t: float, sigma: float = 0.03, noise: float = 0.0,
+         angles: GazeAngles = LOOK_UP) -> None:
+    b.update_sound(sound_measurement(CFG, angles, source, t, sigma, noise))
+
+
+def track_near(b: Belief, point, t: float):
+    return min(b.persons(t), key=lambda p: math.dist(p.position_m, point))
+
+
+ANNA = (2.2, 0.5, 1.6)  # about 13 deg left of the microphones
+BEN = (2.0, -0.4, 1.5)  # about 11 deg right
+
+
+def two_people(t_end: float = 0.4) -> tuple[Belief, float]:
+    b = Belief(SETTINGS)
+    t = 0.0
+    while t < t_end:
+        see(b, (ANNA, BEN), t)
+        t += DT
+    assert sum(p.status == "confirmed" for p in b.persons(t)) == 2
+    return b, t
+
+
+def conversation(b: Belief, t: float, turns, mouths=None, outliers=()) -> float:
+    """Voice blocks from each (source, seconds) in turn, faces every camera period."""
+    for source, seconds in turns:
+        end = t + seconds
+        k = 0
+        while t < end:
+            t += BLOCK
+            k += 1
+            if k % 2 == 0:
+                see(b, (ANNA, BEN), t, mouths=mouths(t) if mouths else None)
+            hear(b, BEN if (round(t / BLOCK) in outliers) else source, t)
+    return t
+
+
+def test_likelihoods_and_mouth_odds() -> None:
+    assert cone_likelihood(0.0, 0.01) > 10 * cone_likelihood(16.0, 0.01)
+    assert cone_likelihood(400.0, 0.01) > 0.0  # outliers are possible, not impossible
+    assert mouth_odds(0.5, 1.0) == 1.0 and mouth_odds(0.9, 1.0) > 3.0 > 0.4 > mouth_odds(0.1, 1.0)
+
+
+def test_the_voice_goes_to_the_face_that_explains_it_and_single_outliers_do_not_move_it(
+) -> None:
+    b, t = two_people()
+    anna = track_near(b, ANNA, t).track_id
+    ben = track_near(b, BEN, t).track_id
+    outliers = {round((t + 0.3) / BLOCK), round((t + 0.7) / BLOCK)}  # two echo blocks
+    t = conversation(b, t, [(ANNA, 1.0)], outliers=outliers)
+    people = {p.track_id: p for p in b.persons(t)}
+    assert people[anna].speaking and not people[ben].speaking
+    assert b.counts["unseen_speakers"] == 0
+
+
+def test_the_voice_changes_hands_within_a_few_blocks() -> None:
+    b, t = two_people()
+    ben = track_near(b, BEN, t).track_id
+    t = conversation(b, t, [(ANNA, 1.0)])
+    onset = t
+    for _ in range(25):  # ben answers at once
+        t += BLOCK
+        hear(b, BEN, t)
+        if b.person(ben, t).speaking:
+            break
+    assert t - onset <= 0.1
+    assert b.person(ben, t).voice_onset_s == t
+
+
+def test_a_moving_mouth_decides_between_faces_on_one_cone() -> None:
+    """Two faces 1.5 deg apart: the voice alone cannot tell them apart, the mouths can."""
+    near_ben = (2.0, -0.35, 1.5)
+    b = Belief(SETTINGS)
+    t = 0.0
+    while t < 0.4:
+        see(b, (ANNA, near_ben), t)
+        t += DT
+    quiet = track_near(b, near_ben, t).track_id
+    talker = track_near(b, ANNA, t).track_id
+    # anna's voice from between them, as echoes would blur it
+    between = tuple((a + c) / 2 for a, c in zip(ANNA, near_ben))
+    for k in range(50):
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, (ANNA, near_ben), t, mouths={0: 0.9, 1: 0.05})
+        hear(b, between, t, sigma=0.2)
+    assert b.person(talker, t).speaking and not b.person(quiet, t).speaking
+
+
+def test_an_unseen_speaker_needs_several_blocks_no_face_explains() -> None:
+    b, t = two_people()
+    side = (0.5, 2.2, 1.6)  # far to the left, out of view
+    for k in range(SETTINGS.unseen_speaker_blocks - 1):
+        t += BLOCK
+        hear(b, side, t)
+    assert b.counts["unseen_speakers"] == 0
+    t += BLOCK
+    hear(b, side, t)
+    assert b.counts["unseen_speakers"] == 1
+    (h,) = [p for p in b.persons(t) if p.unseen_speaker]
+    assert h.speaking
+
+
+def test_a_hypothesis_a_visible_face_explains_is_merged_into_it() -> None:
+    """A voice from the side starts a hypothesis; the speaker then walks into view, their
+    face is tracked, and the voice, now explained by the face, merges the hypothesis."""
+    b = Belief(SETTINGS)
+    speaker = (1.6, 1.1, 1.6)  # out of the wide view at LOOK_UP
+    view = camera_view(CFG, "wide", LOOK_UP, 0.0)
+    assert not view.sees(speaker)
+    t = 0.0
+    for _ in range(10):
+        t += BLOCK
+        hear(b, speaker, t)
+    assert b.counts["unseen_speakers"] == 1
+    turned = GazeAngles(neck_yaw_rad=0.35, neck_pitch_rad=-0.25)
+    assert camera_view(CFG, "wide", turned, t).sees(speaker)
+    for k in range(40):  # the robot turned: face and voice together
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, (speaker,), t, turned)
+        hear(b, speaker, t, angles=turned)
+    people = b.persons(t)
+    assert not [p for p in people if p.unseen_speaker]
+    (p,) = [p for p in people if p.status == "confirmed"]
+    assert p.speaking and math.dist(p.position_m, speaker) < 0.3
+    assert b.counts["takeovers"] + b.counts["merged"] >= 1 and b.counts["flipped"] == 0
+
+
+def test_no_mirror_while_a_face_in_view_lies_near_the_voice() -> None:
+    """Echoes bias the first blocks so far off ben's face that a hypothesis starts; looked
+    at, it is not found, but ben's face lies near the voice's cone: the hypothesis is merged
+    into ben, never moved behind the robot."""
+    b, t = two_people()
+    ben = track_near(b, BEN, t).track_id
+    origin, _, _ = microphone_pose(CFG, LOOK_UP)
+    for _ in range(8):  # 6 deg toward broadside, sigma far too small: no gate with ben
+        t += BLOCK
+        hear(b, BEN, t, sigma=0.01, noise=math.radians(6.0))
+    assert b.counts["unseen_speakers"] == 1
+    (h,) = [p for p in b.persons(t) if p.unseen_speaker]
+    assert h.position_m[0] > origin[0]  # in front
+    for _ in range(SETTINGS.confirm_window + 2):
+        t += DT
+        see(b, (ANNA, BEN), t)  # the hypothesis lies in view; no face is found there
+    people = b.persons(t)
+    assert not [p for p in people if p.unseen_speaker]
+    assert b.counts["flipped"] == 0 and b.counts["merged"] == 1
+    assert b.person(ben, t).speaking
+    assert all(p.position_m[0] > 0.0 for p in people)
+
+
+def test_the_mirror_is_still_taken_when_no_face_is_near_the_cone() -> None:
+    b = Belief(SETTINGS)
+    speaker = (-1.2, 1.5, 1.6)  # behind-left: heard at the mirrored front bearing
+    t = 0.0
+    for _ in range(10):
+        t += BLOCK
+        hear(b, speaker, t)
+    (h,) = b.persons(t)
+    assert h.unseen_speaker and h.position_m[0] > 0.0
+    origin, _, _ = microphone_pose(CFG, LOOK_UP)
+    front_az = math.atan2(h.position_m[1] - origin[1], h.position_m[0] - origin[0])
+    look = GazeAngles(neck_yaw_rad=front_az - 0.1, neck_pitch_rad=-0.25)
+    other = (2.25, 1.09, 1.6)  # a face in view, 0.45 rad from the voice's cone
+    assert camera_view(CFG, "wide", look, t).sees(other)
+    for _ in range(SETTINGS.confirm_window + 2):
+        t += DT
+        see(b, (other,), t, look)
+    assert b.counts["flipped"] == 1
+    (h2,) = [p for p in b.persons(t) if p.unseen_speaker]
+    assert h2.position_m[0] < 0.0
+
+
+def test_voice_settings_come_from_the_config() -> None:
+    settings = dataclasses.replace(SETTINGS, unseen_speaker_blocks=2)
+    b = Belief(settings)
+    assert b.voices.settings.unseen_blocks == 2
+    t = 0.0
+    for _ in range(2):
+        t += BLOCK
+        hear(b, (0.5, 2.2, 1.6), t)
+    assert b.counts["unseen_speakers"] == 1
