@@ -5,9 +5,11 @@ Faces are associated per camera by Mahalanobis gating and a global assignment; t
 of one batch are taken in turn, so a person seen by both updates one track twice instead of
 starting a second one (``attention.association``). A track lives tentative -> confirmed
 (``confirm_hits`` of the last ``confirm_window`` chances) -> lost (``lost_misses`` misses in a
-row) -> deleted (``delete_misses`` in a row, or out of view once its position sd passes
-``delete_sigma_m``). A chance is a batch whose views contain the track's predicted position
-(``view_margin_m`` inside the image's sides), not hidden behind a nearer confirmed person
+row: the person moved unseen, so the position spreads by ``lost_spread_m`` and misses no
+longer count) -> deleted (``lost_keep_s`` after its last face, or once its position sd passes
+``delete_sigma_m``; a tentative track after ``delete_misses`` misses in a row). A chance is
+a batch whose views contain the track's predicted position (``view_margin_m`` inside the
+image's sides), not hidden behind a nearer confirmed person
 (``occlusion_radius_m``), so people out of view or behind others are never penalised; a
 tentative track is deleted once it can no longer make M of N. A track that coasted out of
 view until too uncertain to take faces directly (``REACQUIRE_SIGMA_M``) is found again by
@@ -330,7 +332,7 @@ class Belief:
                         dead.add(tr.id)
                         done.add(found.id)
                         self.counts["deleted"] -= 1  # merged, not lost
-            elif in_view:
+            elif in_view and tr.status != "lost":
                 tr.chances.append(False)
                 tr.misses += 1
                 if tr.status == "tentative":
@@ -349,11 +351,13 @@ class Belief:
                         else:
                             dead.add(tr.id)
                 elif tr.status == "confirmed" and tr.misses >= s.lost_misses:
-                    tr.status = "lost"
+                    tr.status = "lost"  # not where we thought: somewhere about, for a while
+                    tr.widen(s.lost_spread_m)
                     self.counts["lost"] += 1
                 if tr.misses >= s.delete_misses:
                     dead.add(tr.id)
-            elif self._too_uncertain(tr.kf.P):
+            elif self._too_uncertain(tr.kf.P) or (
+                    tr.status == "lost" and stamp_s - tr.last_seen_s > s.lost_keep_s):
                 dead.add(tr.id)
         if dead:
             self._tracks = [tr for tr in self._tracks if tr.id not in dead]
@@ -466,7 +470,7 @@ class Belief:
         x, p = tr.kf.x, tr.kf.P
         dt = t_s - tr.t_s
         if dt > 0.0:
-            f, q = self.model.matrices(dt)
+            f, q = self.model.matrices(dt, tr.coasting(t_s))
             x = f @ x
             p = f @ p @ f.T + q
             if self._too_uncertain(p):

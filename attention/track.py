@@ -42,13 +42,17 @@ class MotionModel:
         self.initial_velocity_cov = np.diag([v, v, v * VERTICAL_NOISE_FRACTION**2])
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
-    def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Transition F and process noise Q over ``dt_s`` (read-only: shared by the cache)."""
-        key = round(dt_s, 6)
+    def matrices(self, dt_s: float, coasting: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Transition F and process noise Q over ``dt_s`` (read-only: shared by the cache);
+        ``coasting``: of a track unseen for a while (``coast_transition``)."""
+        key = (round(dt_s, 6), coasting)
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        f, q = transition(dt_s, self.q_axes)
+        if coasting:
+            f, q = coast_transition(dt_s, self.q_axes, COAST_VELOCITY_DECAY_S)
+        else:
+            f, q = transition(dt_s, self.q_axes)
         f.flags.writeable = False
         q.flags.writeable = False
         if len(self._cache) > 512:
@@ -67,6 +71,35 @@ def transition(dt_s: float, q_axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         q[k, k] = qk * dt_s**3 / 3.0
         q[k, k + 3] = q[k + 3, k] = qk * dt_s**2 / 2.0
         q[k + 3, k + 3] = qk * dt_s
+    return f, q
+
+
+def coast_transition(dt_s: float, q_axes: np.ndarray, tau_s: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """F and exact Q of a velocity that decays with time constant ``tau_s`` under white
+    acceleration (an integrated Ornstein-Uhlenbeck velocity): people who are not seen stop
+    rather than drift, so their velocity variance levels off at q tau / 2 and their position
+    variance grows about linearly (q tau^2 per second), not as dt^3. At tau -> inf it is
+    ``transition``."""
+    x = dt_s / tau_s
+    decay = -math.expm1(-x)  # 1 - phi, without cancellation for short steps
+    phi = 1.0 - decay
+    f = np.eye(6)
+    q = np.zeros((6, 6))
+    gain = tau_s * decay
+    if x < 0.1:  # 2x - 3 + 4 phi - phi^2 cancels to x^3: its series
+        growth = x**3 * (2.0 / 3.0 - x / 2.0 + 7.0 * x * x / 30.0 - x**3 / 12.0)
+    else:
+        growth = 2.0 * x - 3.0 + 4.0 * phi - phi * phi
+    pp = tau_s**3 / 2.0 * growth
+    pv = tau_s**2 / 2.0 * decay * decay
+    vv = tau_s / 2.0 * -math.expm1(-2.0 * x)
+    for k, qk in enumerate(q_axes):
+        f[k, k + 3] = gain
+        f[k + 3, k + 3] = phi
+        q[k, k] = qk * pp
+        q[k, k + 3] = q[k + 3, k] = qk * pv
+        q[k + 3, k + 3] = qk * vv
     return f, q
 
 
@@ -273,13 +306,14 @@ class Track:
         dt = t_s - self.t_s
         if dt <= 0.0:
             return
-        self.kf.F, self.kf.Q = model.matrices(dt)
+        self.kf.F, self.kf.Q = model.matrices(dt, self.coasting(t_s))
         self.kf.predict()
-        if t_s - self.last_seen_s > COAST_AFTER_S:  # unseen: people stop, drift does not
-            x = self.kf.x.copy()
-            x[3:] *= math.exp(-dt / COAST_VELOCITY_DECAY_S)
-            self.kf.x = x
         self.t_s = t_s
+
+    def coasting(self, t_s: float) -> bool:
+        """Unseen for ``COAST_AFTER_S`` by ``t_s``: people who are not seen stop, drift does
+        not (``coast_transition``)."""
+        return t_s - self.last_seen_s > COAST_AFTER_S
 
     def reset_position(self, position_m: np.ndarray, position_cov: np.ndarray,
                        velocity_cov: np.ndarray) -> bool:
@@ -293,6 +327,13 @@ class Track:
             return False
         self.kf.x, self.kf.P = x, p
         return True
+
+    def widen(self, sigma_m: float) -> None:
+        """Spread the horizontal position by ``sigma_m`` more (sd): the person moved unseen."""
+        p = self.kf.P.copy()
+        p[0, 0] += sigma_m * sigma_m
+        p[1, 1] += sigma_m * sigma_m
+        self.kf.P = p
 
     def _guarded(self, z: np.ndarray, jac, hx, r: np.ndarray, args: tuple,
                  residual=np.subtract) -> bool:

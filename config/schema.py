@@ -274,6 +274,8 @@ class Belief:
     isolation_m: float = field(1.0, gt=0)  # ... that is, farther than this from them
     lost_misses: int = field(5, ge=1)  # misses in view before a confirmed track is lost
     delete_misses: int = field(15, ge=1)  # misses in view before a track is deleted
+    lost_spread_m: float = field(0.5, ge=0)  # a lost person may have moved this far (sd)
+    lost_keep_s: float = field(20.0, gt=0)  # a lost track is kept this long after its face
     delete_sigma_m: float = field(2.5, gt=0)  # out of view: deleted when this uncertain
     speaking_hold_s: float = field(1.5, gt=0)  # a speaker stays "speaking" this long
     unseen_speaker_distance_m: float = field(2.0, gt=0)

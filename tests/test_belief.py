@@ -208,19 +208,46 @@ def test_tentative_track_dies_once_m_of_n_is_out_of_reach() -> None:
     assert b.persons(3 * DT) == [] and b.counts["deleted"] == 1
 
 
-def test_confirmed_track_is_lost_then_deleted_by_misses_in_view() -> None:
-    s = dataclasses.replace(SETTINGS, lost_misses=5, delete_misses=15)
+def test_confirmed_track_is_lost_by_misses_in_view_then_kept_a_while() -> None:
+    s = dataclasses.replace(SETTINGS, lost_misses=5, delete_misses=15, lost_keep_s=1.0)
     b = Belief(s)
     for k in range(5):
         see(b, AHEAD, k * DT)
     t = 4 * DT
     statuses = []
-    for _ in range(15):
+    sigmas = []
+    while t < 4 * DT + 1.5:
         t += DT
         miss(b, t)
         statuses.append([p.status for p in b.persons(t)])
+        sigmas.extend(p.sigma_m for p in b.persons(t))
     assert statuses[3] == ["confirmed"] and statuses[4] == ["lost"]
-    assert statuses[13] == ["lost"] and statuses[14] == []
+    assert sigmas[4] > sigmas[3] + 0.3  # lost: the person may have moved, the spread grows
+    last_face = 4 * DT
+    kept = [st for k, st in enumerate(statuses) if (k + 1) * DT <= s.lost_keep_s - 1e-9]
+    assert all(st in (["confirmed"], ["lost"]) for st in kept)  # misses no longer count
+    assert statuses[-1] == [] and b.counts["deleted"] == 1
+    assert 4 * DT + 1.5 - last_face > s.lost_keep_s
+
+
+def test_a_person_who_moved_unseen_is_found_again_under_the_old_id() -> None:
+    """Seen at one place, then not where the track says (they walked off while the robot
+    looked elsewhere), then found 1.2 m away: the new face's track merges into the lost
+    one, which keeps its id."""
+    b, t = confirmed_at(AHEAD)
+    (p,) = b.persons(t)
+    for _ in range(SETTINGS.lost_misses + 3):
+        t += DT
+        miss(b, t)
+    assert b.person(p.track_id, t).status == "lost"
+    moved = (AHEAD[0] - 0.3, AHEAD[1] - 1.15, AHEAD[2])
+    assert wide(t).sees(moved)
+    for _ in range(6):
+        t += DT
+        see(b, moved, t)
+    (q,) = [e for e in b.persons(t) if e.status == "confirmed"]
+    assert q.track_id == p.track_id and math.dist(q.position_m, moved) < 0.2
+    assert b.counts["reacquired"] == 1
 
 
 def test_a_point_behind_a_nearer_one_is_hidden_from_that_side_only() -> None:
@@ -255,14 +282,14 @@ def test_a_person_hidden_behind_a_nearer_one_is_not_lost_while_hidden() -> None:
     assert {p.track_id for p in b.persons(t)} == ids
     assert all(p.status == "confirmed" for p in b.persons(t))
     hidden = dataclasses.replace(SETTINGS, occlusion_radius_m=0.0)
-    b2 = Belief(hidden)  # without occlusion the one behind is missed until deleted
+    b2 = Belief(hidden)  # without occlusion the one behind is missed until lost
     for k in range(5):
         v = wide(k * DT)
         b2.update_faces(k * DT, [face(front, v.origin_m, k * DT),
                                  face(behind, v.origin_m, k * DT)], [v])
     for k in range(5, 5 + SETTINGS.delete_misses + 5):
         see(b2, front, k * DT)
-    assert len(b2.persons(k * DT)) == 1
+    assert sorted(p.status for p in b2.persons(k * DT)) == ["confirmed", "lost"]
 
 
 def test_lost_track_found_again_keeps_its_id() -> None:
@@ -272,8 +299,9 @@ def test_lost_track_found_again_keeps_its_id() -> None:
         t += DT
         miss(b, t)
     assert [p.status for p in b.persons(t)] == ["lost"]
-    t += DT
-    see(b, AHEAD, t)
+    for _ in range(SETTINGS.confirm_hits):  # its face again: confirmed, merged into it
+        t += DT
+        see(b, AHEAD, t)
     (p1,) = b.persons(t)
     assert p1.track_id == p0.track_id and p1.status == "confirmed"
     assert b.counts["found_again"] == 1
@@ -284,7 +312,7 @@ def test_no_miss_counts_out_of_view_and_uncertainty_ends_the_track() -> None:
     away = GazeAngles(neck_yaw_rad=-0.56, spine_yaw_rad=-1.0, neck_pitch_rad=-0.25)
     assert not wide(t, away).sees(AHEAD)
     sigmas = []
-    while t < 20.0 and b.persons(t):
+    while t < 80.0 and b.persons(t):
         t += DT
         miss(b, t, away)
         if b.persons(t):
@@ -294,7 +322,23 @@ def test_no_miss_counts_out_of_view_and_uncertainty_ends_the_track() -> None:
     assert sigmas == sorted(sigmas)  # uncertainty only grows
     assert sigmas[-1] <= SETTINGS.delete_sigma_m < sigmas[-1] + 0.1
     assert b.counts["deleted"] == 1 and len(b) == 0
-    assert t > 2.0  # it persisted seconds out of view
+    assert t > 20.0  # it persisted many seconds out of view: unseen people stop, not drift
+
+
+def test_coasting_is_constant_velocity_over_short_steps_and_bounded_in_speed() -> None:
+    from attention.track import coast_transition, transition
+
+    q = np.array([0.16, 0.16, 0.0036])
+    f_cv, q_cv = transition(0.01, q)
+    f_c, q_c = coast_transition(0.01, q, 1e4)  # a velocity that hardly decays
+    assert np.allclose(f_c, f_cv, atol=1e-6) and np.allclose(q_c, q_cv, rtol=1e-3, atol=1e-12)
+    # over a long time the velocity variance levels off at q tau / 2 ...
+    f, qq = coast_transition(60.0, q, 1.0)
+    assert qq[3, 3] == pytest.approx(0.16 / 2.0, rel=1e-6)
+    # ... and the position variance grows about q tau^2 per second
+    _, q1 = coast_transition(20.0, q, 1.0)
+    _, q2 = coast_transition(30.0, q, 1.0)
+    assert (q2[0, 0] - q1[0, 0]) / 10.0 == pytest.approx(0.16, rel=0.01)
 
 
 def test_persons_predicts_without_changing_the_state() -> None:

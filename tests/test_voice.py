@@ -133,7 +133,7 @@ def test_a_moving_mouth_decides_between_faces_on_one_cone() -> None:
 def test_an_unseen_speaker_needs_several_blocks_no_face_explains() -> None:
     b, t = two_people()
     side = (0.5, 2.2, 1.6)  # far to the left, out of view
-    for k in range(SETTINGS.unseen_speaker_blocks - 1):
+    for _ in range(SETTINGS.unseen_speaker_blocks - 1):
         t += BLOCK
         hear(b, side, t)
     assert b.counts["unseen_speakers"] == 0
