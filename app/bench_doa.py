@@ -43,13 +43,15 @@ def _import_pra():  # the optional module
 
 def simulate_room(rng: np.random.Generator, spacing_m: float, rt60_s: float, snr_db: float,
                   azimuth_rad: float, distance_m: float = 1.5, duration_s: float = 2.5,
+                  speech: tuple[np.ndarray, np.ndarray] | None = None,
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Speech from ``azimuth_rad`` (at the microphones' height) in a random shoebox room.
 
     The room is 5-8 x 4-6 x 2.6-3.2 m with walls of one absorption from
     ``pra.inverse_sabine(rt60_s)``; the pair's midpoint is at 1.2 m, its axis along the
     room's y (the robot faces +x), channel 0 the left microphone. White sensor noise is added
-    at ``snr_db`` below the speech power at the microphones. Returns (samples (n, 2), voicing
+    at ``snr_db`` below the speech power at the microphones. ``speech`` (signal, voicing mask)
+    replaces ``duration_s`` of ``speech_like``. Returns (samples (n, 2), voicing
     mask, microphone positions (3, 2), the simulated RT60 measured by pyroomacoustics).
     """
     pra = _import_pra()
@@ -64,7 +66,7 @@ def simulate_room(rng: np.random.Generator, spacing_m: float, rt60_s: float, snr
         raise ValueError(f"no room position fits a source {distance_m} m away")
     absorption, max_order = pra.inverse_sabine(rt60_s, dim)
     room = pra.ShoeBox(dim, fs=_FS, materials=pra.Material(absorption), max_order=max_order)
-    signal, voiced = speech_like(duration_s, _FS, rng)
+    signal, voiced = speech_like(duration_s, _FS, rng) if speech is None else speech
     room.add_source(source, signal=signal)
     mics = np.array([[centre[0], centre[0]], [centre[1] + spacing_m / 2, centre[1] - spacing_m / 2],
                      [centre[2], centre[2]]])

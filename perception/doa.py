@@ -181,6 +181,11 @@ class DoaEstimate:
     cone_angle_rad: float
     sigma_rad: float
     confidence: float
+    evidence: float = 0.0  # voiced frames in the accumulator, each weighted by its age
+    coherence: float = 0.0  # their mean single-frame coherence (GCC peak over its maximum)
+    direct_share: float = 0.0  # their mean share of new power (onset weight before the power)
+    lag_spread_s: float = 0.0  # weighted spread of the frames' own GCC peaks about their mean
+    frames_eff: float = 0.0  # effective number of frames behind it: (sum w)^2 / sum w^2
 
 
 class DoaTracker:
@@ -231,6 +236,13 @@ class DoaTracker:
         self._noise: np.ndarray | None = None
         self._acc = np.zeros(k, dtype=complex)
         self._acc_abs = 0.0
+        self._acc_n = 0.0
+        self._acc_coh = 0.0
+        self._acc_share = 0.0
+        self._lag_w = 0.0  # sums of frame weight, weight x lag, weight x lag^2, weight^2
+        self._lag_m1 = 0.0
+        self._lag_m2 = 0.0
+        self._lag_w2 = 0.0
         self._quiet_s = 0.0
 
     def _direct_share(self, power: np.ndarray) -> np.ndarray:
@@ -246,7 +258,7 @@ class DoaTracker:
             expected = self._reverb + _NOISE_BIAS * self._noise
             share[i] = np.clip(1.0 - expected / (p + _EPS), 0.0, 1.0)
             self._reverb = self._tail * np.maximum(self._reverb, p)
-        return share ** self.onset_power if self.onset_power != 1.0 else share
+        return share
 
     def _frames(self, samples: np.ndarray) -> np.ndarray:
         """The analysis frames completed by this block, shape (frames, frame, 2)."""
@@ -278,17 +290,37 @@ class DoaTracker:
             decay = self._forget ** frames.shape[0]
             self._acc *= decay
             self._acc_abs *= decay
+            self._acc_n *= decay
+            self._acc_coh *= decay
+            self._acc_share *= decay
+            self._lag_w *= decay
+            self._lag_m1 *= decay
+            self._lag_m2 *= decay
+            self._lag_w2 *= decay * decay
             if voiced:
                 cross = spec_l * np.conj(spec_r)
-                weighted = cross * share * phat_weights(cross, self.beta)
+                onset = share ** self.onset_power if self.onset_power != 1.0 else share
+                weighted = cross * onset * phat_weights(cross, self.beta)
+                corr = self.search.correlation(weighted)
+                best = np.argmax(corr, axis=1)
+                peak = corr[np.arange(best.size), best]
+                total = np.abs(weighted).sum(axis=1) + _EPS
+                coherence = np.clip(peak / total, 0.0, 1.0)
                 if self.coherence_power > 0:
-                    peak = self.search.correlation(weighted).max(axis=1)
-                    total = np.abs(weighted).sum(axis=1) + _EPS
-                    coherence = np.clip(peak / total, 0.0, 1.0) ** self.coherence_power
-                    weighted = weighted * coherence[:, None]
+                    weighted = weighted * (coherence ** self.coherence_power)[:, None]
                 ages = self._forget ** np.arange(frames.shape[0] - 1, -1, -1)
                 self._acc += ages @ weighted
-                self._acc_abs += float(ages @ np.abs(weighted).sum(axis=1))
+                mass = np.abs(weighted).sum(axis=1)
+                self._acc_abs += float(ages @ mass)
+                w = ages * mass
+                lag = self.search.lags_s[best]
+                self._lag_w += float(w.sum())
+                self._lag_m1 += float(w @ lag)
+                self._lag_m2 += float(w @ lag ** 2)
+                self._lag_w2 += float(w @ w)
+                self._acc_n += float(ages.sum())
+                self._acc_coh += float(ages @ coherence)
+                self._acc_share += float(ages @ share.mean(axis=1))
         self._quiet_s = 0.0 if voiced else self._quiet_s + np.shape(samples)[0] / self.fs
         if self._acc_abs <= 0.0:
             return DoaEstimate(0.0, 0.0, math.pi / 2, 0.0)
@@ -297,7 +329,14 @@ class DoaTracker:
         freshness = math.exp(-self._quiet_s / self.memory_s)
         confidence = max(0.0, min(1.0, value / self._acc_abs)) * freshness
         angle = cone_angle_rad(tau, self.spacing_m, self.c)
-        return DoaEstimate(tau, angle, self._sigma(angle, confidence), confidence)
+        n = max(self._acc_n, _EPS)
+        w = max(self._lag_w, _EPS)
+        mean = self._lag_m1 / w
+        spread = math.sqrt(max(0.0, self._lag_m2 / w - mean * mean))
+        frames_eff = self._lag_w ** 2 / max(self._lag_w2, _EPS)
+        return DoaEstimate(tau, angle, self._sigma(angle, confidence), confidence,
+                           self._acc_n, self._acc_coh / n, self._acc_share / n,
+                           spread, frames_eff)
 
     def _sigma(self, angle: float, confidence: float) -> float:
         """Standard deviation of the cone angle from the confidence: the RMS error measured in
