@@ -1,9 +1,10 @@
 """``robotinho bench doa``: sound direction in simulated rooms, ours against pyroomacoustics',
 and the voice activity detector's hit and false-alarm rates.
 
-The speech is ``perception.microphone.speech_like`` (there is no recorded speech on the robot's
-computer), the noises ``perception.microphone.noise``. pyroomacoustics, a test dependency, is
-imported only when rooms are simulated; without it the bench is a one-line user error.
+The speech is ``perception.signals.speech_like`` and, where espeak-ng is installed, its voice
+(there is no recorded speech on the robot's computer), the noises ``perception.signals.noise``.
+pyroomacoustics, a test dependency, is imported only when rooms are simulated; without it the
+bench is a one-line user error.
 """
 
 from __future__ import annotations
@@ -18,6 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench_doa_calibration import (
+    calibration,
+    calibration_lines,
+    espeak_available,
+    speech_signal,
+)
 from config import RobotConfig
 from perception.signals import NOISES, noise, speech_like
 
@@ -93,15 +100,16 @@ def _pra_estimate(pra, name: str, x: np.ndarray, voiced: np.ndarray, mics: np.nd
     return math.remainder(float(doa.azimuth_recon[0]), 2 * math.pi)
 
 
-def _ours(x: np.ndarray, spacing_m: float) -> tuple[np.ndarray, list[float]]:
-    """Our VAD + tracker over 20 ms blocks: the cone angles of the voiced blocks and the
-    tracker's step times (ms)."""
+def _ours(x: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                    list[float]]:
+    """Our VAD + tracker over 20 ms blocks: the cone angles of the voiced blocks, their raw
+    angles (before the broadside correction), their sigmas, and the tracker's step times (ms)."""
     from perception.doa import DoaTracker
     from perception.vad import VoiceActivityDetector
 
     tracker = DoaTracker(spacing_m, _FS)
     vad = VoiceActivityDetector(_FS)
-    angles, times = [], []
+    angles, raw, sigmas, times = [], [], [], []
     for i in range(0, x.shape[0] - _BLOCK + 1, _BLOCK):
         block = x[i:i + _BLOCK]
         voiced = vad.step(block).voiced
@@ -110,7 +118,9 @@ def _ours(x: np.ndarray, spacing_m: float) -> tuple[np.ndarray, list[float]]:
         times.append((time.perf_counter() - t0) * 1e3)
         if voiced:
             angles.append(est.cone_angle_rad)
-    return np.array(angles), times
+            raw.append(est.cone_angle_rad - est.bias_rad)
+            sigmas.append(est.sigma_rad)
+    return np.array(angles), np.array(raw), np.array(sigmas), times
 
 
 def _stats(errors_deg: list[float]) -> dict:
@@ -122,9 +132,13 @@ def _stats(errors_deg: list[float]) -> dict:
             "p90_deg": float(np.percentile(arr, 90))}
 
 
-def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True) -> dict:
-    """``trials`` simulated utterances spread over RT60 x SNR conditions; per method and
-    condition the median and 90th percentile of the absolute azimuth error (degrees).
+def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
+              sources: tuple[str, ...] | None = None) -> dict:
+    """``trials`` simulated utterances spread over RT60 x SNR conditions and speech
+    ``sources`` (by default ``speech_like`` and, if installed, espeak-ng, taking turns after
+    each round of conditions); per method and condition the median and 90th percentile of the
+    absolute azimuth error (degrees), and the calibration of our per-block sigma and bias per
+    condition and source (``app.bench_doa_calibration.calibration``).
 
     Methods: ``ours`` (the median of the tracker's answers over the utterance's voiced blocks),
     ``ours_block`` (every voiced 20 ms block on its own: what the belief receives),
@@ -135,20 +149,31 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True) -> dic
     spacing = cfg.microphones.spacing_m
     rng = np.random.default_rng(seed)
     conditions = [(rt, snr) for rt in RT60S_S for snr in SNRS_DB]
+    if sources is None:
+        sources = ("speech_like", "espeak") if espeak_available() else ("speech_like",)
     methods = ("ours", "ours_block", *PRA_METHODS)
     errors = {c: {m: [] for m in methods} for c in conditions}
+    # per condition and source: errors, raw errors, sigmas, azimuths of every voiced block
+    blocks = {c: {s: ([], [], [], []) for s in sources} for c in conditions}
     measured: dict[tuple, list[float]] = {c: [] for c in conditions}
     failures = {m: 0 for m in PRA_METHODS}
     times: list[float] = []
     t_start = time.perf_counter()
     for k in range(max(1, trials)):
         cond = conditions[k % len(conditions)]
+        source = sources[(k // len(conditions)) % len(sources)]
         azimuth = rng.uniform(-math.pi / 3, math.pi / 3)
         distance = rng.uniform(1.0, 2.5)
-        x, voiced, mics, rt = simulate_room(rng, spacing, cond[0], cond[1], azimuth, distance)
+        talk = None if source == "speech_like" else speech_signal(source, 2.5, _FS, rng)
+        x, voiced, mics, rt = simulate_room(rng, spacing, cond[0], cond[1], azimuth, distance,
+                                            speech=talk)
         measured[cond].append(rt)
-        angles, step_ms = _ours(x, spacing)
+        angles, raw, sigmas, step_ms = _ours(x, spacing)
         times.extend(step_ms)
+        for store, values in zip(blocks[cond][source],
+                                 (angles - azimuth, raw - azimuth, sigmas,
+                                  np.full(angles.size, azimuth)), strict=True):
+            store.extend(values.tolist())
         utterance = float(np.median(angles)) if angles.size else float("nan")
         errors[cond]["ours"].append(math.degrees(abs(utterance - azimuth)))
         errors[cond]["ours_block"].extend(np.degrees(np.abs(angles - azimuth)).tolist())
@@ -161,14 +186,26 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True) -> dic
             except Exception:  # a method that breaks on two microphones is counted
                 failures[name] += 1
     overall = {m: _stats([e for c in conditions for e in errors[c][m]]) for m in methods}
+
+    def calib(cs: list[tuple], names: tuple[str, ...]) -> dict:
+        cols = [np.concatenate([np.asarray(blocks[c][s][i], dtype=float) for c in cs
+                                for s in names]) for i in range(4)]
+        return calibration(*cols)
+
+    def by_source(cs: list[tuple]) -> dict:
+        found = {s: calib(cs, (s,)) for s in sources}
+        return {"all": calib(cs, sources), **found} if len(sources) > 1 else found
     return {
         "trials": max(1, trials), "seed": seed, "spacing_m": spacing, "sample_rate_hz": _FS,
         "azimuth_range_deg": 60.0, "distance_range_m": [1.0, 2.5],
+        "speech_sources": list(sources),
         "overall": overall,
+        "calibration": by_source(conditions),
         "conditions": [
             {"rt60_s": c[0], "snr_db": c[1],
              "rt60_measured_s": float(np.mean(measured[c])) if measured[c] else float("nan"),
-             "methods": {m: _stats(errors[c][m]) for m in methods}}
+             "methods": {m: _stats(errors[c][m]) for m in methods},
+             "calibration": by_source([c])}
             for c in conditions
         ],
         "pra_failures": failures,
@@ -307,6 +344,8 @@ def lines(result: dict) -> list[str]:
     failed = {k: v for k, v in result["pra_failures"].items() if v}
     if failed:
         out.append("pyroomacoustics failures: " + ", ".join(f"{k} {v}" for k, v in failed.items()))
+    if "calibration" in result:
+        out.extend(calibration_lines(result))
     if result.get("vad"):
         out.extend(_vad_lines(result["vad"]))
     return out

@@ -26,7 +26,9 @@ sound, inside any frame. Three things counter that:
 
 The weighted, PHAT-normalised cross-spectra of voiced frames are accumulated with a
 forgetting time ``memory_s``, and the lag is read from the accumulated cross-spectrum; its
-normalised peak is the confidence, from which the standard deviation follows.
+normalised peak is the confidence. The echoes' remaining pull toward broadside is undone and
+the standard deviation modelled in ``perception.doa_sigma`` from the confidence, the spread
+of the frames' own peaks, the voiced frames accumulated and their direct share.
 """
 
 from __future__ import annotations
@@ -36,9 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.doa_sigma import broadside_correction, cone_sigma_rad
+
 SPEED_OF_SOUND_M_S = 343.0
 _EPS = 1e-20
-_SIGMA_K_RAD = 0.0065  # cone-angle RMS error at confidence 1 (fitted, see DoaTracker._sigma)
 _NOISE_BIAS = 4.0  # per-bin power minima lie about 6 dB below the noise's mean power
 
 
@@ -186,6 +189,7 @@ class DoaEstimate:
     direct_share: float = 0.0  # their mean share of new power (onset weight before the power)
     lag_spread_s: float = 0.0  # weighted spread of the frames' own GCC peaks about their mean
     frames_eff: float = 0.0  # effective number of frames behind it: (sum w)^2 / sum w^2
+    bias_rad: float = 0.0  # the broadside correction added to the raw cone angle asin(c tau / d)
 
 
 class DoaTracker:
@@ -195,14 +199,17 @@ class DoaTracker:
     that block; only voiced blocks are accumulated (pass True to use every block). The audio is
     analysed in frames of ``frame_s`` every ``hop_s``, whatever the block length, so onsets are
     timed to a few milliseconds. ``reset`` forgets everything (e.g. after the head turned
-    fast); ``memory_s`` is how long accumulated evidence lasts.
+    fast); ``memory_s`` is how long accumulated evidence lasts. The cone angle is corrected
+    for the echoes' pull toward broadside (``correct_broadside``; False keeps the raw asin(c tau /
+    d)) and its sigma comes from ``perception.doa_sigma``.
     """
 
     def __init__(self, spacing_m: float, sample_rate_hz: int, frame_s: float = 0.032,
                  hop_s: float = 0.008, memory_s: float = 0.4, rt60_s: float = 1.0,
                  beta: float = 1.0, band_hz: tuple[float, float] = (200.0, 7800.0),
                  onset_power: float = 3.0, coherence_power: float = 3.0,
-                 speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S) -> None:
+                 speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
+                 ) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
         self.spacing_m = spacing_m
@@ -218,6 +225,7 @@ class DoaTracker:
         self.beta = beta
         self.onset_power = onset_power
         self.coherence_power = coherence_power
+        self.correct_broadside = correct_broadside
         top = min(band_hz[1], 0.49 * self.fs)
         self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
         hop_s = self.hop / self.fs
@@ -328,19 +336,15 @@ class DoaTracker:
         # evidence ages: after a silence the last direction is reported with less confidence
         freshness = math.exp(-self._quiet_s / self.memory_s)
         confidence = max(0.0, min(1.0, value / self._acc_abs)) * freshness
-        angle = cone_angle_rad(tau, self.spacing_m, self.c)
+        raw = cone_angle_rad(tau, self.spacing_m, self.c)
+        angle = broadside_correction(raw, confidence) if self.correct_broadside else raw
         n = max(self._acc_n, _EPS)
         w = max(self._lag_w, _EPS)
         mean = self._lag_m1 / w
         spread = math.sqrt(max(0.0, self._lag_m2 / w - mean * mean))
+        share = self._acc_share / n
         frames_eff = self._lag_w ** 2 / max(self._lag_w2, _EPS)
-        return DoaEstimate(tau, angle, self._sigma(angle, confidence), confidence,
-                           self._acc_n, self._acc_coh / n, self._acc_share / n,
-                           spread, frames_eff)
-
-    def _sigma(self, angle: float, confidence: float) -> float:
-        """Standard deviation of the cone angle from the confidence: the RMS error measured in
-        simulated rooms (``robotinho bench doa``) is 0.0065 rad / confidence^2.5 times
-        1 / cos(angle) (the cone angle's sensitivity to the delay)."""
-        sigma = _SIGMA_K_RAD / max(confidence, 0.05) ** 2.5 / max(math.cos(angle), 0.1)
-        return min(math.pi / 2, sigma)
+        sigma = cone_sigma_rad(angle, confidence, spread, frames_eff, self._acc_n, share,
+                               abs(angle - raw), self.spacing_m, self.c)
+        return DoaEstimate(tau, angle, sigma, confidence, self._acc_n, self._acc_coh / n,
+                           share, spread, frames_eff, angle - raw)
