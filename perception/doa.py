@@ -201,7 +201,8 @@ class DoaTracker:
     timed to a few milliseconds. ``reset`` forgets everything (e.g. after the head turned
     fast); ``memory_s`` is how long accumulated evidence lasts. The cone angle is corrected
     for the echoes' pull toward broadside (``correct_broadside``; False keeps the raw asin(c tau /
-    d)) and its sigma comes from ``perception.doa_sigma``.
+    d)) and its sigma comes from ``perception.doa_sigma``, times ``sigma_scale`` (1: as fitted
+    on simulated rooms; larger where real rooms prove worse).
     """
 
     def __init__(self, spacing_m: float, sample_rate_hz: int, frame_s: float = 0.032,
@@ -209,7 +210,7 @@ class DoaTracker:
                  beta: float = 1.0, band_hz: tuple[float, float] = (200.0, 7800.0),
                  onset_power: float = 3.0, coherence_power: float = 3.0,
                  speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
-                 ) -> None:
+                 sigma_scale: float = 1.0) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
         self.spacing_m = spacing_m
@@ -226,6 +227,7 @@ class DoaTracker:
         self.onset_power = onset_power
         self.coherence_power = coherence_power
         self.correct_broadside = correct_broadside
+        self.sigma_scale = sigma_scale
         top = min(band_hz[1], 0.49 * self.fs)
         self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
         hop_s = self.hop / self.fs
@@ -344,7 +346,8 @@ class DoaTracker:
         spread = math.sqrt(max(0.0, self._lag_m2 / w - mean * mean))
         share = self._acc_share / n
         frames_eff = self._lag_w ** 2 / max(self._lag_w2, _EPS)
-        sigma = cone_sigma_rad(angle, confidence, spread, frames_eff, self._acc_n, share,
-                               abs(angle - raw), self.spacing_m, self.c)
+        sigma = min(math.pi / 2, self.sigma_scale * cone_sigma_rad(
+            angle, confidence, spread, frames_eff, self._acc_n, share, abs(angle - raw),
+            self.spacing_m, self.c))
         return DoaEstimate(tau, angle, sigma, confidence, self._acc_n, self._acc_coh / n,
                            share, spread, frames_eff, angle - raw)

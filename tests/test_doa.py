@@ -264,3 +264,9 @@ def test_bench_doa_runs_and_reports(cfg: RobotConfig) -> None:
     assert result["block_ms"]["median"] > 0
     text = lines(result)
     assert any("RT60" in line for line in text) and all(isinstance(t, str) for t in text)
+    cal = result["calibration"]["speech_like"]
+    assert cal["n"] == result["overall"]["ours_block"]["n"]
+    assert 0.0 <= cal["beyond_3"] <= cal["beyond_2"] <= 1.0 and cal["z_spread"] > 0
+    assert {"bias_deg", "raw_bias_deg", "z_rms", "z_median_abs"} <= set(cal)
+    assert all("calibration" in c for c in result["conditions"])
+    assert any("calibration per 20 ms block" in line for line in text)

@@ -36,6 +36,14 @@ def test_delay_sigma_grows_with_spread_low_confidence_and_little_evidence() -> N
     assert cone_sigma_rad(0.0, 0.01, 1e-3, 1.0, 0.0, 0.0, 0.0, SPACING, 343.0) == math.pi / 2
 
 
+def test_sigma_scale_widens_the_reported_sigma() -> None:
+    pair = _delayed(np.random.default_rng(8).standard_normal(FS // 2), 1.0)
+    one, two = DoaTracker(SPACING, FS), DoaTracker(SPACING, FS, sigma_scale=2.0)
+    a, b = one.step(pair[:4 * BLOCK]), two.step(pair[:4 * BLOCK])
+    assert b.sigma_rad == pytest.approx(2.0 * a.sigma_rad)
+    assert b.cone_angle_rad == a.cone_angle_rad
+
+
 def test_broadside_correction_shape() -> None:
     assert broadside_correction(0.0, 0.3) == 0.0
     for phi in (0.05, 0.2, 0.4):
