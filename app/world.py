@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
+from app.room_acoustics import sabine_absorption
 from config.loader import parse_yaml
 from config.schema import Exhibit
 from config.validate import ConfigError, build, field, join
@@ -66,17 +69,41 @@ class PersonSpec:
 
 @dataclass(frozen=True)
 class Room:
-    """The room's floor (metres), centred on the robot in y and reaching ``depth_m`` ahead; the
-    top view draws it, the renderer puts its back wall at ``depth_m``."""
+    """The room, a box in the global frame: x from ``-behind_m`` (the wall behind the robot)
+    to ``depth_m`` (the back wall the renderer draws), y within +- ``width_m`` / 2, z from the
+    floor to ``height_m``. ``rt60_s``: its reverberation time (0: anechoic, only the direct
+    sound is heard); ``ambient_noise_db``: the level (dBFS RMS per microphone) of its diffuse,
+    pink-ish noise (null: none), on top of the microphones' own ``WorldSpec.noise_level_db``."""
 
     width_m: float = field(6.0, gt=0)
     depth_m: float = field(5.0, gt=0)
+    height_m: float = field(2.8, gt=0)
+    behind_m: float = field(1.5, gt=0)
+    rt60_s: float = field(0.4, ge=0, le=5.0)
+    ambient_noise_db: float | None = field(-55.0, lt=0)
+
+    @property
+    def bounds_m(self) -> tuple[Vec3, Vec3]:
+        """The room's lowest and highest corners (global frame)."""
+        return ((-self.behind_m, -0.5 * self.width_m, 0.0),
+                (self.depth_m, 0.5 * self.width_m, self.height_m))
+
+    def validate(self, path: str) -> None:
+        if self.rt60_s > 0:
+            lo, hi = self.bounds_m
+            alpha = sabine_absorption(self.rt60_s, np.array(lo), np.array(hi))
+            if alpha > 1.0:
+                shortest = self.rt60_s * alpha
+                raise ConfigError(join(path, "rt60_s"),
+                                  f"too short for a room this size (at least {shortest:.2f} s, "
+                                  "or 0 for anechoic)")
 
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """A scenario: its length, seed, room noise (dBFS RMS), people, room and exhibits
-    (``exhibits`` null: the robot config's exhibits)."""
+    """A scenario: its length, seed, the microphones' own white noise (``noise_level_db``,
+    dBFS RMS, independent per channel), people, room and exhibits (``exhibits`` null: the
+    robot config's exhibits)."""
 
     name: str
     duration_s: float = field(gt=0)

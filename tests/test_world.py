@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.render import project_face, render
-from app.world import PersonSpec, PersonState, World, WorldSpec, load_world
+from app.world import PersonSpec, PersonState, Room, World, WorldSpec, load_world
 from app.world_audio import WorldAudio
 from config import RobotConfig
 from config.validate import ConfigError
@@ -186,9 +186,16 @@ def test_near_people_hide_far_ones_and_frames_are_fast(
 
 # --- microphone audio -------------------------------------------------------------------
 
-def _one_speaker(position: tuple[float, float, float], noise_db: float = -50.0) -> World:
+ANECHOIC = Room(rt60_s=0.0, ambient_noise_db=None)  # the direct sound and sensor noise only
+
+
+def _one_speaker(position: tuple[float, float, float], noise_db: float = -50.0,
+                 room: Room = ANECHOIC) -> World:
+    """One person speaking 1-4 s at ``position``; anechoic unless ``room`` says otherwise
+    (tests/test_room_acoustics.py covers the room's echoes)."""
     person = PersonSpec("a", ((0.0, *position),), ((1.0, 4.0),), voice_seed=5)
-    return World(WorldSpec("w", 5.0, seed=3, noise_level_db=noise_db, people=(person,)))
+    return World(WorldSpec("w", 5.0, seed=3, noise_level_db=noise_db, people=(person,),
+                           room=room))
 
 
 @pytest.mark.parametrize(("az_deg", "neck_yaw_rad"), [(30.0, 0.0), (-45.0, 0.0), (0.0, 0.4)])

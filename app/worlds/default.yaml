@@ -11,8 +11,12 @@
 name: default
 duration_s: 40.0
 seed: 7
-noise_level_db: -50.0
-room: {width_m: 6.0, depth_m: 5.0}
+noise_level_db: -50.0  # the microphones' own white noise (dBFS RMS)
+# A typical room: 5 m ahead of the robot and 1.5 m behind it, 6 m wide, 2.8 m high, with a
+# reverberation time of 0.4 s and a diffuse, pink-ish ambient noise (rt60_s 0 and
+# ambient_noise_db null: the anechoic room of the direct sound only).
+room: {width_m: 6.0, depth_m: 5.0, height_m: 2.8, behind_m: 1.5, rt60_s: 0.4,
+       ambient_noise_db: -55.0}
 people:
   - name: anna
     path:
