@@ -176,10 +176,11 @@ def add_impulses(h: np.ndarray, delays_samples: np.ndarray, gains: np.ndarray) -
 def impulse_response(source_m: np.ndarray, mic_m: np.ndarray, lo_m: np.ndarray,
                      hi_m: np.ndarray, rt60_s: float, fs: int, rng: np.random.Generator,
                      length_s: float | None = None, order: int = EARLY_ORDER,
-                     spacing_m: float = 0.14, c: float = SPEED_OF_SOUND_M_S) -> np.ndarray:
+                     spacing_m: float = 0.14, c: float = SPEED_OF_SOUND_M_S,
+                     with_tail: bool = True) -> np.ndarray:
     """The impulse response (samples from emission) from ``source_m`` to ``mic_m``: direct
-    path (gain 1 / r), the images up to ``order`` and the late tail (channel 0 of
-    ``late_tail``), as ``WorldAudio`` renders a still source."""
+    path (gain 1 / r), the images up to ``order`` and (``with_tail``) the late tail (channel 0
+    of ``late_tail``), as ``WorldAudio`` renders a still source."""
     source, mic = np.asarray(source_m, dtype=float), np.asarray(mic_m, dtype=float)
     if length_s is None:
         length_s = 0.1 + rt60_s * TAIL_DB / 60.0
@@ -193,7 +194,7 @@ def impulse_response(source_m: np.ndarray, mic_m: np.ndarray, lo_m: np.ndarray,
     beta = reflection_coefficient(rt60_s, lo_m, hi_m, c)
     gains = np.where(reflections == 0, 1.0, beta ** reflections) / np.maximum(d, MIN_DISTANCE_M)
     h = add_impulses(h, d / c * fs, gains)
-    if rt60_s > 0:
+    if rt60_s > 0 and with_tail:
         tail = late_tail(rt60_s, lo_m, hi_m, spacing_m, fs, rng, order, c)[:, 0]
         m = min(tail.size, h.size)
         h[:m] += tail[:m]
