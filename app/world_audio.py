@@ -159,7 +159,9 @@ class WorldAudio:
             if self.world.repeat:
                 voice = voice[: int(round(self.world.duration_s * self.fs))]
             dry = voice * _gate(spec, np.arange(voice.size) / self.fs)
-            self._late[index] = oaconvolve(dry[:, None], self.late_tail(index), axes=0)
+            tail = self.late_tail(index)
+            self._late[index] = np.stack(  # float32: a long world's fields are large
+                [oaconvolve(dry, tail[:, ch]).astype(np.float32) for ch in range(2)], axis=1)
         return self._late[index]
 
     def microphones_m(self, origin_m: Sequence[float],
