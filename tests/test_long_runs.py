@@ -15,7 +15,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from app.sim_outputs import ThinnedSeries
-from app.world import PersonSpec, World, WorldSpec
+from app.world import PersonSpec, Room, World, WorldSpec
 from app.world_audio import WorldAudio
 from attention.metrics import ClearMot, Frame, attention_share, tracking_metrics
 from attention.scenarios import generate, run_belief, scenario
@@ -29,7 +29,10 @@ WALKER = PersonSpec("a", ((0.0, 2.0, 1.0, 1.5), (4.0, 2.5, -1.0, 1.6)), ((0.0, 2
 
 
 def _spec(noise_db: float = -50.0) -> WorldSpec:
-    return WorldSpec("w", 5.0, seed=3, noise_level_db=noise_db, people=(WALKER,))
+    """A walker in a reverberant room (RT60 0.4 s) without ambient noise: the sensor noise
+    at ``noise_db`` is the only sound that does not repeat."""
+    return WorldSpec("w", 5.0, seed=3, noise_level_db=noise_db, people=(WALKER,),
+                     room=Room(ambient_noise_db=None))
 
 
 # --- the world repeating ----------------------------------------------------------------

@@ -207,6 +207,20 @@ def test_room_audio_is_deterministic_and_the_ambient_noise_at_its_level(
     assert np.allclose(pieces, whole[:150 * 320], atol=1e-6)  # blocks tile (sensor noise aside)
 
 
+def test_in_a_repeating_world_the_end_of_a_period_rings_into_the_next(
+        cfg: RobotConfig) -> None:
+    origin, axis, _ = microphone_frame(cfg, GazeAngles())
+    person = PersonSpec("a", ((0.0, 2.0, 1.0, 1.5),), ((3.5, 5.0),), voice_seed=5)
+    spec = WorldSpec("w", 5.0, seed=3, noise_level_db=-150.0, people=(person,),
+                     room=Room(rt60_s=0.4, ambient_noise_db=None))
+    audio = WorldAudio(World(spec, repeat=True), cfg)
+    first = audio.block(0.05, 800, (origin, axis))
+    second, third = (audio.block(t, 800, (origin, axis)) for t in (5.05, 10.05))
+    assert float(np.abs(first).max()) < 1e-6  # nothing before the first period
+    assert float(np.abs(second).std()) > 1e-3  # the echoes of its last word
+    np.testing.assert_allclose(third, second, atol=2e-5)
+
+
 def _doa_errors_deg(cfg: RobotConfig, room: Room, az_deg: float) -> np.ndarray:
     """Cone-angle errors of DoaTracker on 20 ms blocks of one still speaker 2 m away."""
     origin, axis, _ = microphone_frame(cfg, GazeAngles())
