@@ -24,9 +24,9 @@ sounds the same (the tail of one period rings into the next), while the noises s
 the run's time and never repeat. A room with ``rt60_s`` 0 and no ambient noise sounds exactly
 as the anechoic simulator did: direct paths and white noise.
 
-Not modelled: frequency-dependent absorption and air absorption, scattering, the robot's
-head and body (the microphones are free-field points), source directivity, and the walls'
-effect on the late tail's dependence on where a person stands.
+Not modelled: frequency-dependent wall and air absorption, scattering, the robot's head and
+body (the microphones are free-field points), a talker's directivity, and any dependence of
+the late tail on where the person stands. People are assumed inside the room.
 """
 
 from __future__ import annotations
