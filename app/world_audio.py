@@ -196,9 +196,12 @@ class WorldAudio:
         gate = (_gate(spec, emitted.ravel()) if knots is None
                 else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
         gain = gate * (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
-        heard = np.zeros(gain.size)
-        live = np.flatnonzero(gain)
-        heard[live] = gain[live] * _lagrange4(voice, emitted.ravel()[live] * self.fs)
+        live = gain != 0.0
+        if live.all():  # inside an utterance: every image speaks
+            heard = gain * _lagrange4(voice, emitted.ravel() * self.fs)
+        else:  # near its edges: read only the images that do
+            heard = np.zeros(gain.size)
+            heard[live] = gain[live] * _lagrange4(voice, emitted.ravel()[live] * self.fs)
         return heard.reshape(dist.shape).sum(axis=1).T
 
     def _late_at(self, index: int, t0_s: float, n: int) -> np.ndarray:
