@@ -8,9 +8,6 @@ Per voiced block the bench keeps the error of the corrected cone angle, that of 
 from __future__ import annotations
 
 import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -23,7 +20,6 @@ ESPEAK_TEXTS = (
     "Look at this painting. It was made more than three hundred years ago by a young artist.",
 )
 ESPEAK_VOICES = ("en", "en-us+f3")
-_BANKS: dict[int, list[np.ndarray]] = {}
 
 
 def espeak_available() -> bool:
@@ -31,22 +27,11 @@ def espeak_available() -> bool:
 
 
 def _espeak_bank(fs: int) -> list[np.ndarray]:
-    """The sentences above in a male and a female voice, resampled to ``fs`` (made once)."""
-    if fs not in _BANKS:
-        from scipy.io import wavfile
-        from scipy.signal import resample_poly
+    """The sentences above in a male and a female voice, at ``fs`` (made once)."""
+    from app.voices import espeak_utterances
 
-        bank = []
-        with tempfile.TemporaryDirectory() as folder:
-            for i, text in enumerate(ESPEAK_TEXTS):
-                for voice in ESPEAK_VOICES:
-                    path = Path(folder) / f"{i}-{voice}.wav"
-                    subprocess.run(["espeak-ng", "-v", voice, "-w", str(path), text],
-                                   check=True, capture_output=True)
-                    rate, pcm = wavfile.read(path)
-                    bank.append(resample_poly(pcm.astype(float) / 32768.0, fs, rate))
-        _BANKS[fs] = bank
-    return _BANKS[fs]
+    banks = [espeak_utterances(voice, fs, ESPEAK_TEXTS) for voice in ESPEAK_VOICES]
+    return [u for same_text in zip(*banks) for u in same_text]  # text by text
 
 
 def speech_signal(source: str, duration_s: float, fs: int, rng: np.random.Generator,

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from app.room_acoustics import sabine_absorption
+from app.voices import BUILT_IN
 from config.loader import parse_yaml
 from config.schema import Exhibit
 from config.validate import ConfigError, build, field, join
@@ -41,7 +42,8 @@ class PersonSpec:
     ``path``: waypoints (t_s, x_m, y_m, z_m) with rising times, the face centre in the global
     frame, interpolated linearly and held before the first and after the last; ``speaking``:
     (start_s, end_s) intervals of speech; ``skin``: the face's (b, g, r) colour;
-    ``voice_seed``: seeds the person's voice so it is the same on every run.
+    ``voice_seed``: seeds the person's voice so it is the same on every run; ``voice``: whose
+    voice it is (``app.voices``: synthetic, espeak-ng, a real recording).
     """
 
     name: str
@@ -50,6 +52,7 @@ class PersonSpec:
     skin: Bgr = (140, 170, 215)
     face_width_m: float = field(0.15, gt=0.05, lt=0.4)
     voice_seed: int = field(0, ge=0)
+    voice: str = "synthetic"  # or espeak, arctic, or a WAV file's path (``app.voices``)
 
     def validate(self, path: str) -> None:
         times = [w[0] for w in self.path]
@@ -65,6 +68,9 @@ class PersonSpec:
         for i, c in enumerate(self.skin):
             if not 0 <= c <= 255:
                 raise ConfigError(join(join(path, "skin"), i), "must lie within 0..255")
+        if self.voice not in BUILT_IN and not Path(self.voice).is_file():
+            raise ConfigError(join(path, "voice"), f"must be one of {', '.join(BUILT_IN)} or "
+                              f"a WAV file (no file {self.voice!r})")
 
 
 @dataclass(frozen=True)

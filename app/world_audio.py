@@ -1,12 +1,12 @@
 """The stereo microphone's sound in the simulated world: voices from where people stand, in a room.
 
-Every person has a voice (``perception.signals.speech_like``, seeded by the person's
-``voice_seed``, as long as the world) that plays in world time and is heard only inside the
-person's speaking intervals (with short fades at their edges). A microphone at ``m`` hears at
-time ``t`` what the mouth said at ``t - |p - m| / c``, attenuated as 1 / |p - m|: the
-fractional delay is read from the voice by 4-point (cubic Lagrange) interpolation, so the
-time difference between the microphones, which gives the direction, is exact to well below
-a sample.
+Every person has a voice (``app.voices``: the synthetic ``speech_like`` seeded by the person's
+``voice_seed``, espeak-ng's or a recording, as long as the world) that plays in world time
+and is heard only inside the person's speaking intervals (with short fades at their edges).
+A microphone at ``m`` hears at time ``t`` what the mouth said at ``t - |p - m| / c``,
+attenuated as 1 / |p - m|: the fractional delay is read from the voice by 4-point (cubic
+Lagrange) interpolation, so the time difference between the microphones, which gives the
+direction, is exact to well below a sample.
 
 The room (``app.world.Room``, modelled in ``app.room_acoustics``) adds its echoes when its
 ``rt60_s`` is above 0: the early reflections of up to ``EARLY_ORDER`` walls are image sources,
@@ -37,12 +37,11 @@ import numpy as np
 from scipy.signal import oaconvolve
 
 from app import room_acoustics as ra
+from app.voices import dry_voice
 from app.world import PersonSpec, World
 from config.schema import RobotConfig
 from perception.doa import SPEED_OF_SOUND_M_S
-from perception.signals import speech_like
 
-VOICE_GAIN_AT_1M = 0.6  # the voice's peak amplitude at 1 m (speech_like peaks at 0.5)
 MIN_DISTANCE_M = 0.3  # 1 / r is capped here (a mouth right at the microphone)
 FADE_S = 0.02  # speaking intervals fade in and out over this long
 _MARGIN_S = 1.0  # voices run this much past the world's end
@@ -137,9 +136,8 @@ class WorldAudio:
         """Person ``index``'s voice at 1 m, from world time 0 (made once, then cached)."""
         if index not in self._voices:
             spec = self.world.spec.people[index]
-            rng = np.random.default_rng(spec.voice_seed)
-            signal, _ = speech_like(self.world.duration_s + _MARGIN_S, self.fs, rng)
-            self._voices[index] = VOICE_GAIN_AT_1M * signal
+            self._voices[index] = dry_voice(spec.voice, spec.voice_seed, spec.speaking,
+                                            self.world.duration_s + _MARGIN_S, self.fs)
             self._padded_voices[index] = _padded(self._voices[index])
         return self._voices[index]
 
