@@ -31,15 +31,23 @@ __all__ = ["Detection", "DetectorError", "FaceDetector", "HaarDetector", "YuNetD
 YUNET_MIN_FACE_PX = 20  # YuNet finds faces down to about this size at its input
 
 
+Point = tuple[float, float]
+
+
 @dataclass(frozen=True)
 class Detection:
-    """A face box in image pixels (top-left x, y; width, height) and the detector's score."""
+    """A face box in image pixels (top-left x, y; width, height) and the detector's score.
+
+    ``landmarks_px``: YuNet's five points (right eye, left eye, nose tip, right mouth corner,
+    left mouth corner; "right" is the person's right, on the image's left) as (x, y) in image
+    pixels; empty from detectors without landmarks (Haar)."""
 
     x_px: float
     y_px: float
     w_px: float
     h_px: float
     score: float
+    landmarks_px: tuple[Point, ...] = ()
 
     @property
     def centre_px(self) -> tuple[float, float]:
@@ -118,7 +126,9 @@ class YuNetDetector(FaceDetector):
         for row in faces:
             x, y, bw, bh = (float(v) * inv for v in row[:4])
             if bw >= self.min_face_px:
-                out.append(Detection(x, y, bw, bh, float(row[-1])))
+                marks = tuple((float(row[4 + 2 * k]) * inv, float(row[5 + 2 * k]) * inv)
+                              for k in range(5))
+                out.append(Detection(x, y, bw, bh, float(row[-1]), marks))
         return out
 
 

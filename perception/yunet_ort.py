@@ -49,9 +49,11 @@ def blob(image: np.ndarray) -> np.ndarray:
 
 
 def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
-           score_threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """Boxes (x, y, w, h in input pixels) and scores of the anchors over the threshold."""
-    boxes, scores = [], []
+           score_threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes (x, y, w, h in input pixels), scores and landmarks (five x, y pairs: right eye,
+    left eye, nose tip, right and left mouth corner, in input pixels) of the anchors over the
+    threshold."""
+    boxes, scores, marks = [], [], []
     for stride in STRIDES:
         cols, rows = pad_w // stride, pad_h // stride
         cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
@@ -69,10 +71,15 @@ def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
         h = np.exp(bbox[:, 3]) * stride
         boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
         scores.append(score[keep])
+        kps = outputs[f"kps_{stride}"].reshape(-1, 10)[keep]
+        offset = np.tile(np.stack([c, r], axis=1), 5)  # (column, row) under each x, y pair
+        marks.append((kps + offset) * stride)
     if not boxes:
-        return np.zeros((0, 4), np.float32), np.zeros(0, np.float32)
+        return (np.zeros((0, 4), np.float32), np.zeros(0, np.float32),
+                np.zeros((0, 10), np.float32))
     return (np.concatenate(boxes).astype(np.float32),
-            np.concatenate(scores).astype(np.float32))
+            np.concatenate(scores).astype(np.float32),
+            np.concatenate(marks).astype(np.float32))
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, score_threshold: float,
@@ -107,10 +114,11 @@ class YuNetSession:
         self.top_k = top_k
 
     def detect(self, image: np.ndarray) -> np.ndarray:
-        """Rows of (x, y, w, h, score) in the pixels of ``image``, as FaceDetectorYN gives."""
+        """Rows of (x, y, w, h, 5 landmarks as x, y, score) in the pixels of ``image``, as
+        FaceDetectorYN gives."""
         x = blob(image)
         values = self._session.run(self._names, {self._input: x})
-        boxes, scores = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
-                               self.score_threshold)
+        boxes, scores, marks = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
+                                      self.score_threshold)
         keep = nms(boxes, scores, self.score_threshold, self.nms_threshold, self.top_k)
-        return np.concatenate([boxes[keep], scores[keep, None]], axis=1)
+        return np.concatenate([boxes[keep], marks[keep], scores[keep, None]], axis=1)

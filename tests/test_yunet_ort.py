@@ -39,6 +39,8 @@ def test_both_backends_find_the_same_boxes(cfg: RobotConfig, camera: str) -> Non
                 assert abs(da.x_px - db.x_px) < 0.01 and abs(da.y_px - db.y_px) < 0.01
                 assert abs(da.w_px - db.w_px) < 0.01 and abs(da.h_px - db.h_px) < 0.01
                 assert abs(da.score - db.score) < 1e-3
+                assert len(da.landmarks_px) == len(db.landmarks_px) == 5
+                assert np.abs(np.subtract(da.landmarks_px, db.landmarks_px)).max() < 0.01
             found += len(a)
     assert found >= 8  # the comparison is over real detections, not empty lists
 
@@ -74,10 +76,13 @@ def test_decode_places_an_anchor_box_in_input_pixels() -> None:
     outputs["cls_16"][0, 6, 0] = 0.81
     outputs["obj_16"][0, 6, 0] = 1.0
     outputs["bbox_16"][0, 6] = (0.5, 0.25, np.log(2.0), 0.0)
-    boxes, scores = decode(outputs, pad_w, pad_h, 0.5)
+    outputs["kps_16"][0, 6] = (0.5, 0.25, 1.0, 0.0, 0.0, 1.0, -0.5, 0.5, 1.5, 2.0)
+    boxes, scores, marks = decode(outputs, pad_w, pad_h, 0.5)
     assert scores.tolist() == pytest.approx([0.9])
     cx, cy, w, h = (2 + 0.5) * 16, (1 + 0.25) * 16, 32.0, 16.0
     assert boxes.tolist() == [pytest.approx([cx - w / 2, cy - h / 2, w, h])]
+    assert marks.tolist() == [pytest.approx(
+        [40, 20, 48, 16, 32, 32, 24, 24, 56, 48])]  # (column + dx, row + dy) * stride
     assert decode(outputs, pad_w, pad_h, 0.95)[0].shape == (0, 4)
 
 
