@@ -9,6 +9,8 @@ import time
 import cv2
 import numpy as np
 
+from app.photos import FACE_PHOTOS, NEGATIVE_PHOTOS
+from app.photos import photo_bgr as _photo
 from config import RobotConfig
 from perception.detector_pool import single_threaded_opencv
 from perception.faces import make_detector
@@ -17,9 +19,7 @@ from perception.faces import make_detector
 def bench_frames(width: int, height: int, count: int = 8) -> list[np.ndarray]:
     """Camera-sized frames with a real face photograph of a different size in each."""
     try:
-        from skimage import data
-
-        face = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR)
+        face = _photo("astronaut")
     except ImportError:
         face = np.random.default_rng(0).integers(0, 255, (512, 512, 3), dtype=np.uint8)
     rng = np.random.default_rng(1)
@@ -96,18 +96,7 @@ def lines(result: dict) -> list[str]:
     return out + accuracy_lines(result["accuracy"])
 
 
-# Real photographs that scikit-image ships, with the face box marked by hand (x, y, w, h), and
-# photographs without faces as backgrounds and negatives.
-FACE_PHOTOS = {"astronaut": (180.0, 65.0, 88.0, 110.0), "camera": (190.0, 110.0, 65.0, 85.0)}
-NEGATIVE_PHOTOS = ("chelsea", "coffee", "rocket")
 FACE_WIDTHS_PX = (16, 24, 32, 48, 64, 96, 128, 192)
-
-
-def _photo(name: str) -> np.ndarray:
-    from skimage import data
-
-    img = getattr(data, name)()
-    return cv2.cvtColor(img, cv2.COLOR_RGB2BGR if img.ndim == 3 else cv2.COLOR_GRAY2BGR)
 
 
 def _iou(a: tuple[float, ...], b: tuple[float, ...]) -> float:

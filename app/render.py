@@ -1,7 +1,8 @@
 """Camera images of the simulated world: a plain room and simply drawn people.
 
 Each person is a body under a head whose face (skin ellipse, eyes with irises, eyebrows, nose
-shading, mouth, hair) the real YuNet detector finds, so simulation exercises the same detector
+shading, mouth, hair) the real YuNet detector finds, or a real photograph's face
+(``app.photo_face``), so simulation exercises the same detector
 and camera geometry as the robot. Sizes follow the pinhole model: a face ``face_width_m``
 wide at depth ``d`` is ``fx * face_width_m / d`` pixels wide; the face is about 1.3 times as
 tall as wide (times the pixel aspect fy / fx). People are drawn far to near, so near people
@@ -17,6 +18,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from app.photo_face import draw_photo_face
 from app.world import PersonState
 from config.schema import Exhibit
 from gaze.kinematics import Pose
@@ -136,6 +138,10 @@ def _draw_person(img: np.ndarray, person: PersonState, u: float, v: float, w: fl
     # hair behind and above the face
     _ellipse(img, u, v - 0.1 * h, 0.56 * w, 0.5 * h, hair)
     _ellipse(img, u, v + 0.02 * h, 0.5 * w, 0.5 * h, skin)
+    if person.face != "drawn":  # a photograph's face, its box centred on the true centre
+        opening = (0.03 + 0.05 * rng.random()) if person.speaking else 0.0
+        draw_photo_face(img, person.face, u, v + _DRAW_SHIFT * h, w, fy_fx, opening)
+        return
     _ellipse(img, u, v - 0.36 * h, 0.42 * w, 0.15 * h, hair)
     # eyes: white, iris, pupil; eyebrows above
     eye_v = v - 0.06 * h

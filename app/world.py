@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from app.photos import FACE_PHOTOS
 from config.loader import parse_yaml
 from config.schema import Exhibit
 from config.validate import ConfigError, build, field, join
@@ -38,7 +39,8 @@ class PersonSpec:
     ``path``: waypoints (t_s, x_m, y_m, z_m) with rising times, the face centre in the global
     frame, interpolated linearly and held before the first and after the last; ``speaking``:
     (start_s, end_s) intervals of speech; ``skin``: the face's (b, g, r) colour;
-    ``voice_seed``: seeds the person's voice so it is the same on every run.
+    ``voice_seed``: seeds the person's voice so it is the same on every run; ``face``:
+    "drawn", or a photograph of ``app.photos.FACE_PHOTOS`` whose mouth moves while speaking.
     """
 
     name: str
@@ -47,6 +49,7 @@ class PersonSpec:
     skin: Bgr = (140, 170, 215)
     face_width_m: float = field(0.15, gt=0.05, lt=0.4)
     voice_seed: int = field(0, ge=0)
+    face: str = field("drawn", choices=("drawn", *FACE_PHOTOS))
 
     def validate(self, path: str) -> None:
         times = [w[0] for w in self.path]
@@ -95,13 +98,15 @@ class WorldSpec:
 
 @dataclass(frozen=True)
 class PersonState:
-    """A person at one instant: face centre (global frame), whether speaking, face size, skin."""
+    """A person at one instant: face centre (global frame), whether speaking, face size, skin,
+    and the face drawn ("drawn" or a photograph's name)."""
 
     name: str
     position_m: Vec3
     speaking: bool
     face_width_m: float
     skin: Bgr
+    face: str = "drawn"
 
 
 def load_world(path: str | Path | None = None) -> WorldSpec:
@@ -183,6 +188,6 @@ class World:
         t_s = self.scenario_time(t_s)
         return tuple(
             PersonState(p.name, _interpolate(p.path, times, t_s), speaking_at(p, t_s),
-                        p.face_width_m, p.skin)
+                        p.face_width_m, p.skin, p.face)
             for p, times in zip(self.spec.people, self._times)
         )

@@ -84,8 +84,9 @@ def _region(image: np.ndarray, to_template: np.ndarray, box: tuple[float, float,
 def mouth_patches(image: np.ndarray, landmarks_px: tuple[Point, ...]
                   ) -> tuple[np.ndarray, np.ndarray] | None:
     """The mouth and still patches of the face with ``landmarks_px`` in ``image`` (BGR or
-    gray), zero mean and normalised by their common contrast, or None without landmarks. A face larger than the patches is first shrunk
-    by area averaging so that its fine texture does not alias."""
+    gray), zero mean and normalised by their common contrast, or None without landmarks. A
+    face larger than the patches is first shrunk by area averaging so that its fine texture
+    does not alias."""
     if len(landmarks_px) != 5:
         return None
     pts = np.asarray(landmarks_px, dtype=np.float64)
