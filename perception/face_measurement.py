@@ -24,6 +24,7 @@ from perception.camera_model import CameraModel, bearing_of
 from perception.faces import Detection, FaceDetector, make_detector
 from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement
+from perception.mouth_activity import MouthTracker
 
 
 def face_range_m(model: CameraModel, det: Detection, face_width_m: float,
@@ -56,7 +57,8 @@ def near_border(det: Detection, model: CameraModel) -> bool:
 
 
 def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: np.ndarray,
-            faces: Faces, camera: str, stamp_s: float) -> FaceMeasurement:
+            faces: Faces, camera: str, stamp_s: float,
+            mouth_activity: float | None = None) -> FaceMeasurement:
     """One detection as a FaceMeasurement for a camera at ``rotation``/``origin_m``."""
     u, v = det.centre_px
     ray = model.pixel_to_ray(u, v)[0]
@@ -78,11 +80,26 @@ def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: 
         stamp_s=stamp_s, camera=camera, azimuth_rad=az, elevation_rad=el, range_m=rng,
         covariance=cov, origin_m=tuple(float(x) for x in origin_m),  # type: ignore[arg-type]
         score=det.score, box_px=(det.x_px, det.y_px, det.w_px, det.h_px),
+        mouth_activity=mouth_activity,
     )
 
 
+_BODY_TO_OPTICAL = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+
+
+def rotation_homography(model: CameraModel, rotation_before: np.ndarray,
+                        rotation_now: np.ndarray) -> np.ndarray:
+    """The homography from a frame's pixels to a later frame's of the same camera, rotated
+    from ``rotation_before`` to ``rotation_now`` (camera to global frame): where a distant
+    still point moves by the camera's own rotation (distortion ignored)."""
+    k = model.camera_matrix
+    r = _BODY_TO_OPTICAL @ rotation_now.T @ rotation_before @ _BODY_TO_OPTICAL.T
+    return k @ r @ np.linalg.inv(k)
+
+
 class FacePerception:
-    """Per camera: detector, camera model, and the joint history that places each frame."""
+    """Per camera: detector, camera model, the joint history that places each frame, and the
+    mouth tracker that follows its faces' visual speech activity from frame to frame."""
 
     def __init__(self, cfg: RobotConfig, camera: Camera, history: JointHistory | None = None,
                  detector: FaceDetector | None = None) -> None:
@@ -91,6 +108,8 @@ class FacePerception:
         self.model = CameraModel.from_config(camera)
         self._detector = detector
         self.history = history if history is not None else JointHistory()
+        self.mouths = MouthTracker()
+        self._rotation: np.ndarray | None = None  # the camera's at the last frame
 
     @property
     def detector(self) -> FaceDetector:
@@ -106,10 +125,16 @@ class FacePerception:
         return dets, self.measurements(frame, dets)
 
     def measurements(self, frame: Frame, dets: list[Detection]) -> list[FaceMeasurement]:
-        """``dets`` found in ``frame`` (here or on a detector pool) as measurements."""
+        """``dets`` found in ``frame`` (here or on a detector pool) as measurements; frames
+        must come in the order of their stamps, as the mouth tracker compares each face with
+        its last frame."""
+        pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
+        motion = (None if self._rotation is None
+                  else rotation_homography(self.model, self._rotation, pose.rotation))
+        self._rotation = pose.rotation
+        activity = self.mouths.update(frame.stamp_s, frame.image, dets, motion)
         if not dets:
             return []
-        pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
         out = [measure(d, self.model, pose.rotation, pose.position_m, self.cfg.faces,
-                       self.camera.name, frame.stamp_s) for d in dets]
+                       self.camera.name, frame.stamp_s, a) for d, a in zip(dets, activity)]
         return out

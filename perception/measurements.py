@@ -14,7 +14,10 @@ class FaceMeasurement:
     range from the face's size, and their covariance.
 
     ``covariance`` is over (azimuth_rad, elevation_rad, range_m); ``box_px`` is the detector's
-    box (x, y, w, h) in the image; ``origin_m`` the camera's position at capture time.
+    box (x, y, w, h) in the image; ``origin_m`` the camera's position at capture time;
+    ``mouth_activity`` the visual speech activity in [0, 1] of the face's mouth over the last
+    few tenths of a second (``perception.mouth_activity``; about 0.5 and above: talking), None
+    when the face is new to its camera or has no landmarks.
     """
 
     stamp_s: float
@@ -26,6 +29,7 @@ class FaceMeasurement:
     origin_m: Vec3
     score: float
     box_px: tuple[float, float, float, float]
+    mouth_activity: float | None = None
 
     def position_m(self) -> Vec3:
         """The face's position in the global frame (origin + range along the bearing)."""

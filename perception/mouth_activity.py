@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -33,6 +34,9 @@ TEMPLATE = np.array([[38.29, 51.70], [73.53, 51.50], [56.03, 71.74], [41.55, 92.
 # region from below the eyes to above the upper lip (nose and cheeks; no eyes, which blink).
 MOUTH_BOX = (30.0, 80.0, 82.0, 108.0)
 STILL_BOX = (32.0, 58.0, 80.0, 80.0)
+UPPER_BOX = (20.0, 34.0, 92.0, 80.0)  # brows, eyes and nose: what registers frame to frame
+MIN_RESPONSE = 0.1  # phase correlation weaker than this is not trusted
+MAX_SHIFT_PX = 4.0  # nor a shift (patch px) larger than this
 PATCH_SCALE = 0.5  # patch pixels per template unit: the mouth patch is 26 x 14 px
 EPS = 1e-6
 
@@ -42,13 +46,15 @@ class MouthSettings:
     """Tracker settings: ``window_s`` of smoothing; a face pairs with the previous frame's
     nearest one whose centre moved less than ``match_widths`` box widths and whose width
     changed less than ``match_scale``-fold; a track unseen for ``max_gap_s`` is dropped;
-    ``gain`` weighs the still region's change (a still mouth scores about 1 / (1 + gain))."""
+    ``gain`` weighs the still region's change (a still mouth scores about 1 / (1 + gain));
+    ``steady``: how far the alignment's rotation and scale follow the landmarks each frame."""
 
     window_s: float = 0.3
     match_widths: float = 0.6
     match_scale: float = 1.5
     max_gap_s: float = 0.2
     gain: float = 2.0
+    steady: float = 0.3
 
 
 def template_transform(landmarks_px: tuple[Point, ...] | np.ndarray) -> np.ndarray:
@@ -81,40 +87,93 @@ def _region(image: np.ndarray, to_template: np.ndarray, box: tuple[float, float,
     return p - p.mean()
 
 
-def mouth_patches(image: np.ndarray, landmarks_px: tuple[Point, ...]
-                  ) -> tuple[np.ndarray, np.ndarray] | None:
-    """The mouth and still patches of the face with ``landmarks_px`` in ``image`` (BGR or
-    gray), zero mean and normalised by their common contrast, or None without landmarks. A
-    face larger than the patches is first shrunk by area averaging so that its fine texture
-    does not alias."""
+@dataclass(frozen=True)
+class FacePatches:
+    """A face's patches in one frame, zero mean: ``upper`` (brows to nose, which speech does
+    not move: the next frame registers against it), ``mouth`` and ``still``, these two
+    normalised by their common contrast, so that the still region's change is noise against
+    the face's contrast rather than noise amplified by its own low contrast."""
+
+    upper: np.ndarray
+    mouth: np.ndarray
+    still: np.ndarray
+
+
+def steady_transform(current: np.ndarray, previous: np.ndarray, centroid_px: np.ndarray,
+                     alpha: float) -> np.ndarray:
+    """``current`` with its rotation and scale moved only ``alpha`` of the way from
+    ``previous``'s, still mapping the landmarks' centroid where ``current`` does: between two
+    frames a face mostly shifts, while the fitted rotation and scale jitter with the
+    landmarks, and a jitter of a degree misplaces the mouth as much as speech moves it."""
+    linear = previous[:, :2] + alpha * (current[:, :2] - previous[:, :2])
+    target = current[:, :2] @ centroid_px + current[:, 2]
+    return np.hstack([linear, (target - linear @ centroid_px)[:, None]])
+
+
+def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The image to cut the face's patches from and its transform to template units: a face
+    larger than the patches is first shrunk by area averaging so its fine texture does not
+    alias. None for a face outside the image."""
+    scale = math.hypot(to_template[0, 0], to_template[1, 0]) * PATCH_SCALE  # patch px / px
+    if scale >= 0.5:
+        return image, to_template
+    reach = 0.6 * float(np.ptp(landmarks_px, axis=0).max())
+    lo = np.maximum(np.floor(landmarks_px.min(axis=0) - reach).astype(int), 0)
+    hi = np.minimum(np.ceil(landmarks_px.max(axis=0) + reach).astype(int),
+                    (image.shape[1], image.shape[0]))
+    if np.any(hi - lo < 2):
+        return None
+    crop = image[lo[1]:hi[1], lo[0]:hi[0]]
+    f = 2.0 * scale
+    small = cv2.resize(crop, (max(1, round(crop.shape[1] * f)), max(1, round(crop.shape[0] * f))),
+                       interpolation=cv2.INTER_AREA)
+    fx, fy = small.shape[1] / crop.shape[1], small.shape[0] / crop.shape[0]
+    back = np.array([[1.0 / fx, 0.0, lo[0]], [0.0, 1.0 / fy, lo[1]], [0.0, 0.0, 1.0]])
+    return small, to_template @ back
+
+
+def cut_patches(view: np.ndarray, to_template: np.ndarray) -> FacePatches:
+    """The face's patches from ``view`` by ``to_template`` (see ``face_view``)."""
+    upper = _region(view, to_template, UPPER_BOX)
+    mouth = _region(view, to_template, MOUTH_BOX)
+    still = _region(view, to_template, STILL_BOX)
+    contrast = max(math.sqrt((float(np.sum(mouth**2)) + float(np.sum(still**2)))
+                             / (mouth.size + still.size)), 1.0)
+    return FacePatches(upper, mouth / contrast, still / contrast)
+
+
+def mouth_patches(image: np.ndarray, landmarks_px: tuple[Point, ...]) -> FacePatches | None:
+    """The patches of the face with ``landmarks_px`` in ``image`` (BGR or gray), aligned by
+    its landmarks alone; None without the five landmarks."""
     if len(landmarks_px) != 5:
         return None
     pts = np.asarray(landmarks_px, dtype=np.float64)
-    to_template = template_transform(pts)
-    scale = math.hypot(to_template[0, 0], to_template[1, 0]) * PATCH_SCALE  # patch px / px
-    if scale < 0.5:  # shrink the face's neighbourhood first (INTER_AREA), then warp
-        lo = np.floor(pts.min(axis=0) - 0.6 * np.ptp(pts, axis=0).max()).astype(int)
-        hi = np.ceil(pts.max(axis=0) + 0.6 * np.ptp(pts, axis=0).max()).astype(int)
-        lo = np.maximum(lo, 0)
-        hi = np.minimum(hi, (image.shape[1], image.shape[0]))
-        if np.any(hi - lo < 2):
-            return None
-        crop = image[lo[1]:hi[1], lo[0]:hi[0]]
-        f = min(1.0, 2.0 * scale)
-        small = cv2.resize(crop, (max(1, round(crop.shape[1] * f)),
-                                  max(1, round(crop.shape[0] * f))), interpolation=cv2.INTER_AREA)
-        fx, fy = small.shape[1] / crop.shape[1], small.shape[0] / crop.shape[0]
-        to_template = to_template @ np.array([[1.0 / fx, 0.0, lo[0]], [0.0, 1.0 / fy, lo[1]],
-                                              [0.0, 0.0, 1.0]])
-        image = small
-    mouth = _region(image, to_template, MOUTH_BOX)
-    still = _region(image, to_template, STILL_BOX)
-    # one contrast for both, so the still region's change is noise against the face's
-    # contrast, not noise amplified by its own low contrast
-    contrast = max(math.sqrt((float(np.mean(mouth**2)) * mouth.size
-                              + float(np.mean(still**2)) * still.size)
-                             / (mouth.size + still.size)), 1.0)
-    return mouth / contrast, still / contrast
+    view = face_view(image, pts, template_transform(pts))
+    return None if view is None else cut_patches(*view)
+
+
+def register(previous: np.ndarray, current: np.ndarray) -> tuple[float, float]:
+    """The shift (dx, dy) in patch pixels by which ``current`` shows ``previous`` moved
+    (current(x) ~ previous(x - shift)), by phase correlation; (0, 0) if the match is weak or
+    implausibly far, so a bad registration falls back to the landmarks' alignment."""
+    (dx, dy), response = cv2.phaseCorrelate(previous, current, _hanning(previous.shape))
+    if response < MIN_RESPONSE or math.hypot(dx, dy) > MAX_SHIFT_PX:
+        return 0.0, 0.0
+    return float(dx), float(dy)
+
+
+@lru_cache(maxsize=8)
+def _hanning(shape: tuple[int, int]) -> np.ndarray:
+    return cv2.createHanningWindow((shape[1], shape[0]), cv2.CV_32F)
+
+
+def shifted(to_template: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """``to_template`` moved so that its patches shift by (-dx, -dy) patch pixels, undoing
+    a shift ``register`` found."""
+    out = to_template.copy()
+    out[:, 2] -= (dx / PATCH_SCALE, dy / PATCH_SCALE)
+    return out
 
 
 def patch_change(a: np.ndarray, b: np.ndarray, reach_px: int = 1) -> float:
@@ -140,17 +199,32 @@ def activity_score(mouth_changes: list[float], still_changes: list[float],
 
 @dataclass
 class _Track:
-    """One face followed across frames: its last box, patches and recent changes."""
+    """One face followed across frames: its last box, transform to the template, patches and
+    recent changes (stamp_s, mouth, still)."""
 
     box: tuple[float, float, float, float]
     stamp_s: float
-    patches: tuple[np.ndarray, np.ndarray] | None
-    changes: deque[tuple[float, float, float]] = field(default_factory=deque)  # t, mouth, still
+    to_template: np.ndarray | None = None
+    patches: FacePatches | None = None
+    changes: deque[tuple[float, float, float]] = field(default_factory=deque)
 
 
 def _centre_w(box: tuple[float, float, float, float]) -> tuple[float, float, float]:
     x, y, w, h = box
     return x + w / 2.0, y + h / 2.0, w
+
+
+def moved_box(box: tuple[float, float, float, float], homography: np.ndarray | None
+              ) -> tuple[float, float, float, float]:
+    """``box`` with its centre carried by ``homography`` (previous frame's pixels to this
+    frame's: the camera's own rotation), its size kept."""
+    if homography is None:
+        return box
+    u, v, _ = _centre_w(box)
+    p = homography @ np.array([u, v, 1.0])
+    if p[2] <= EPS:
+        return box
+    return (p[0] / p[2] - box[2] / 2.0, p[1] / p[2] - box[3] / 2.0, box[2], box[3])
 
 
 def pair_faces(previous: list[tuple[float, float, float, float]],
@@ -185,30 +259,53 @@ class MouthTracker:
         self.settings = settings or MouthSettings()
         self._tracks: list[_Track] = []
 
-    def update(self, stamp_s: float, image: np.ndarray, dets: list[Detection]
-               ) -> list[float | None]:
+    def update(self, stamp_s: float, image: np.ndarray, dets: list[Detection],
+               motion: np.ndarray | None = None) -> list[float | None]:
         """The score in [0, 1] of each of ``dets`` found in ``image`` at ``stamp_s`` (None for
-        a face new to the tracker or without landmarks)."""
+        a face new to the tracker or without landmarks). ``motion``: the homography from the
+        previous frame's pixels to this one's by the camera's rotation between them, if
+        known, so that faces pair across the eyes' saccades."""
         st = self.settings
         live = [t for t in self._tracks if stamp_s - t.stamp_s <= st.max_gap_s]
         boxes = [(d.x_px, d.y_px, d.w_px, d.h_px) for d in dets]
-        pairs = pair_faces([t.box for t in live], boxes, st.match_widths, st.match_scale)
+        pairs = pair_faces([moved_box(t.box, motion) for t in live], boxes, st.match_widths,
+                           st.match_scale)
         tracks: list[_Track] = []
         scores: list[float | None] = []
         for i, (det, box) in enumerate(zip(dets, boxes)):
-            patches = mouth_patches(image, det.landmarks_px)
             old = live[pairs[i]] if i in pairs else None
-            track = _Track(box, stamp_s, patches)
-            if old is not None and patches is not None and old.patches is not None:
-                track.changes = old.changes
-                track.changes.append((stamp_s, patch_change(patches[0], old.patches[0]),
-                                      patch_change(patches[1], old.patches[1])))
+            track = self._follow(stamp_s, image, det, box, old)
             while track.changes and track.changes[0][0] <= stamp_s - st.window_s:
                 track.changes.popleft()
             tracks.append(track)
-            scores.append(activity_score([c[1] for c in track.changes],
-                                         [c[2] for c in track.changes], st.gain)
-                          if patches is not None else None)
+            scores.append(None if track.patches is None else activity_score(
+                [c[1] for c in track.changes], [c[2] for c in track.changes], st.gain))
         paired = set(pairs.values())  # a face missed this frame may be found again in the next
         self._tracks = tracks + [t for j, t in enumerate(live) if j not in paired]
         return scores
+
+    def _follow(self, stamp_s: float, image: np.ndarray, det: Detection,
+                box: tuple[float, float, float, float], old: _Track | None) -> _Track:
+        """The track of ``det``: its patches, and its change since ``old`` if that is the same
+        face's track with patches."""
+        if len(det.landmarks_px) != 5:
+            return _Track(box, stamp_s)
+        pts = np.asarray(det.landmarks_px, dtype=np.float64)
+        to_template = template_transform(pts)
+        if old is not None and old.to_template is not None:
+            to_template = steady_transform(to_template, old.to_template, pts.mean(axis=0),
+                                           self.settings.steady)
+        view = face_view(image, pts, to_template)
+        if view is None:
+            return _Track(box, stamp_s)
+        patches = cut_patches(*view)
+        track = _Track(box, stamp_s, to_template, patches)
+        before = old.patches if old is not None else None
+        if before is None or before.upper.shape != patches.upper.shape:
+            return track
+        dx, dy = register(before.upper, patches.upper)
+        now = patches if dx == dy == 0.0 else cut_patches(view[0], shifted(view[1], dx, dy))
+        track.changes = old.changes  # type: ignore[union-attr]
+        track.changes.append((stamp_s, patch_change(now.mouth, before.mouth),
+                              patch_change(now.still, before.still)))
+        return track

@@ -1,0 +1,196 @@
+"""``robotinho bench mouth``: how well visual speech activity tells which visible face talks.
+
+Scenes of three faces (drawn and photographed) side by side at one distance, one of them
+talking, are rendered for the wide camera while its eye pans slowly and saccades now and
+then; the real YuNet detector finds the faces and a ``MouthTracker`` scores them. Reported
+per face type and distance: the mean score of talking and silent faces, the ROC AUC of
+talking against silent, and over 0.5 s windows how often the face with the highest mean score
+is the talking one; also the cost per face of the measurements (with the tracker) and the
+renderer's per frame.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.render import project_face, render
+from app.world import PersonState
+from config import RobotConfig
+from gaze.kinematics import GazeAngles, camera_pose
+from perception.camera import Frame
+from perception.camera_model import CameraModel
+from perception.detector_pool import single_threaded_opencv
+from perception.face_measurement import FacePerception
+from perception.faces import make_detector
+from perception.joint_history import JointHistory
+
+FACES = ("drawn", "astronaut", "camera")
+DISTANCES_M = (1.0, 2.0, 3.0)
+BEARINGS_DEG = (17.0, 0.0, -17.0)
+SKINS = ((150, 180, 225), (95, 125, 170), (120, 160, 205))
+PAN_RAD, PAN_PERIOD_S = 0.05, 4.0  # the slow pan of the eyes' yaw
+SACCADE_RAD, SACCADE_EVERY_S = 0.06, 0.9  # and a jump of the gaze this often
+WINDOW_S = 0.5
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One face in one frame: its person's face type, distance, whether talking, and score."""
+
+    stamp_s: float
+    scene: int
+    person: int
+    face: str
+    distance_m: float
+    talking: bool
+    score: float | None
+
+
+def eye_yaw_rad(t_s: float) -> float:
+    """The camera's motion: a slow pan, plus a saccade (alternating jump) every
+    SACCADE_EVERY_S."""
+    jumps = int(t_s // SACCADE_EVERY_S)
+    return PAN_RAD * math.sin(2 * math.pi * t_s / PAN_PERIOD_S) + SACCADE_RAD * (jumps % 2)
+
+
+def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], talker: int,
+                  scene: int, seconds: float, detector, timings: dict[str, list[float]]
+                  ) -> list[Sample]:
+    """Render and score one scene: ``faces`` at ``distance_m`` and BEARINGS_DEG, ``talker``
+    talking throughout, for ``seconds`` at 25 frames per second."""
+    cam = cfg.camera("wide")
+    model = CameraModel.from_config(cam)
+    base = camera_pose(cfg.kinematics, cam, GazeAngles())
+    eye_z = float(base.position_m[2])
+    people = []
+    for i, (face, bearing) in enumerate(zip(faces, BEARINGS_DEG)):
+        az = math.radians(bearing)
+        pos = (distance_m * math.cos(az), distance_m * math.sin(az), eye_z + 0.05 * (i - 1))
+        people.append(PersonState(f"p{i}", pos, i == talker, 0.15, SKINS[i], face))
+    rng = np.random.default_rng(scene)
+    perception = FacePerception(cfg, cam, JointHistory(span_s=1.0), detector)
+    out = []
+    for k in range(round(seconds * 25)):
+        t = k * 0.04
+        angles = GazeAngles(eye_yaw_rad=eye_yaw_rad(t))
+        perception.history.add(t, angles)
+        pose = camera_pose(cfg.kinematics, cam, angles)
+        t0 = time.perf_counter()
+        image = render(model, pose, people, rng)
+        timings["render"].append(time.perf_counter() - t0)
+        dets = detector.detect(image)
+        t0 = time.perf_counter()
+        scores = [m.mouth_activity for m in perception.measurements(Frame("wide", t, k, image),
+                                                                    dets)]
+        if dets:
+            timings["measure_per_face"].append((time.perf_counter() - t0) / len(dets))
+        projected = [project_face(model, pose, p.position_m, p.face_width_m) for p in people]
+        for det, score in zip(dets, scores):
+            u, v = det.centre_px
+            near = [(math.hypot(u - pr[0], v - pr[1]) / pr[2], i)
+                    for i, pr in enumerate(projected) if pr is not None]
+            if not near or min(near)[0] > 0.5:
+                continue
+            i = min(near)[1]
+            out.append(Sample(t, scene, i, faces[i], distance_m, i == talker, score))
+    return out
+
+
+def roc_auc(positive: list[float], negative: list[float]) -> float:
+    """The probability that a positive scores above a negative (ties count half)."""
+    if not positive or not negative:
+        return float("nan")
+    values = np.concatenate([positive, negative])
+    order = values.argsort(kind="mergesort")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(1, len(values) + 1)
+    for v in np.unique(values):  # average ranks of ties
+        tie = values == v
+        if tie.sum() > 1:
+            ranks[tie] = ranks[tie].mean()
+    n1, n0 = len(positive), len(negative)
+    return float((ranks[:n1].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+def window_accuracy(samples: list[Sample]) -> tuple[int, int]:
+    """Over WINDOW_S windows of each scene: (windows whose highest mean score is the talking
+    face's, windows with the talking face and another face scored)."""
+    hits = total = 0
+    for scene in sorted({s.scene for s in samples}):
+        rows = [s for s in samples if s.scene == scene and s.score is not None]
+        if not rows:
+            continue
+        end = max(s.stamp_s for s in rows)
+        for w0 in np.arange(0.0, end, WINDOW_S):
+            inside = [s for s in rows if w0 <= s.stamp_s < w0 + WINDOW_S]
+            means = {p: float(np.mean([s.score for s in inside if s.person == p]))
+                     for p in {s.person for s in inside}}
+            talkers = {s.person for s in inside if s.talking}
+            if len(means) < 2 or len(talkers) != 1:
+                continue
+            total += 1
+            hits += max(means, key=means.__getitem__) in talkers
+    return hits, total
+
+
+def bench_mouth(cfg: RobotConfig, seconds: float = 3.0) -> dict:
+    """Every face type talking once at each distance, beside the two others silent."""
+    detector = make_detector(cfg.faces, cfg.camera("wide"))
+    timings: dict[str, list[float]] = {"render": [], "measure_per_face": []}
+    samples: list[Sample] = []
+    scene = 0
+    with single_threaded_opencv():
+        for distance in DISTANCES_M:
+            for shift in range(len(FACES)):  # each face type at each bearing, and talking
+                faces = FACES[shift:] + FACES[:shift]
+                samples += scene_samples(cfg, distance, faces, shift % len(FACES), scene,
+                                         seconds, detector, timings)
+                scene += 1
+    rows: dict = {}
+    for face in FACES:
+        for distance in DISTANCES_M:
+            sel = [s for s in samples if s.face == face and s.distance_m == distance]
+            talk = [s.score for s in sel if s.talking and s.score is not None]
+            silent = [s.score for s in sel if not s.talking and s.score is not None]
+            rows[f"{face}@{distance:g}m"] = {
+                "talking_mean": float(np.mean(talk)) if talk else float("nan"),
+                "silent_mean": float(np.mean(silent)) if silent else float("nan"),
+                "auc": roc_auc(talk, silent), "frames_scored": len(talk) + len(silent),
+                "frames_none": sum(s.score is None for s in sel)}
+    by_distance = {}
+    for distance in DISTANCES_M:
+        hits, total = window_accuracy([s for s in samples if s.distance_m == distance])
+        by_distance[f"{distance:g}m"] = {"hits": hits, "windows": total}
+    talk = [s.score for s in samples if s.talking and s.score is not None]
+    silent = [s.score for s in samples if not s.talking and s.score is not None]
+    hits, total = window_accuracy(samples)
+    return {"faces": rows, "window_accuracy": by_distance,
+            "overall": {"auc": roc_auc(talk, silent), "hits": hits, "windows": total,
+                        "talking_mean": float(np.mean(talk)),
+                        "silent_mean": float(np.mean(silent))},
+            "measure_ms_per_face": float(np.median(timings["measure_per_face"]) * 1e3),
+            "render_ms_per_frame": float(np.median(timings["render"]) * 1e3),
+            "scenes": scene, "seconds_per_scene": seconds}
+
+
+def lines(result: dict) -> list[str]:
+    out = ["visual speech activity, wide camera panning and saccading, three faces a scene:",
+           "  face@distance     talking  silent   AUC   frames scored / None"]
+    for key, r in result["faces"].items():
+        out.append(f"  {key:<16} {r['talking_mean']:7.2f} {r['silent_mean']:7.2f} "
+                   f"{r['auc']:6.3f}   {r['frames_scored']} / {r['frames_none']}")
+    acc = ", ".join(f"{k} {v['hits']}/{v['windows']}"
+                    for k, v in result["window_accuracy"].items())
+    o = result["overall"]
+    out.append(f"  highest score is the talker over {WINDOW_S:g} s windows: {acc}; "
+               f"all {o['hits']}/{o['windows']}")
+    out.append(f"  overall: talking {o['talking_mean']:.2f}, silent {o['silent_mean']:.2f}, "
+               f"AUC {o['auc']:.3f}")
+    out.append(f"  measurements with mouth activity {result['measure_ms_per_face']:.2f} ms per "
+               f"face (median), render "
+               f"{result['render_ms_per_frame']:.1f} ms per frame")
+    return out
