@@ -58,10 +58,11 @@ def eye_yaw_rad(t_s: float) -> float:
 
 
 def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], talker: int,
-                  scene: int, seconds: float, detector, timings: dict[str, list[float]]
-                  ) -> list[Sample]:
+                  scene: int, seconds: float, detector, timings: dict[str, list[float]],
+                  noise_sigma: float = 0.0) -> list[Sample]:
     """Render and score one scene: ``faces`` at ``distance_m`` and BEARINGS_DEG, ``talker``
-    talking throughout, for ``seconds`` at 25 frames per second."""
+    talking throughout, for ``seconds`` at 25 frames per second, with Gaussian sensor noise
+    of ``noise_sigma`` grey levels added to the renderer's own."""
     cam = cfg.camera("wide")
     model = CameraModel.from_config(cam)
     base = camera_pose(cfg.kinematics, cam, GazeAngles())
@@ -82,6 +83,9 @@ def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], t
         t0 = time.perf_counter()
         image = render(model, pose, people, rng)
         timings["render"].append(time.perf_counter() - t0)
+        if noise_sigma > 0:
+            noisy = image + rng.normal(0.0, noise_sigma, image.shape)
+            image = np.clip(noisy, 0, 255).astype(np.uint8)
         dets = detector.detect(image)
         t0 = time.perf_counter()
         scores = [m.mouth_activity for m in perception.measurements(Frame("wide", t, k, image),
@@ -137,8 +141,9 @@ def window_accuracy(samples: list[Sample]) -> tuple[int, int]:
     return hits, total
 
 
-def bench_mouth(cfg: RobotConfig, seconds: float = 3.0) -> dict:
-    """Every face type talking once at each distance, beside the two others silent."""
+def bench_mouth(cfg: RobotConfig, seconds: float = 3.0, noise_sigma: float = 0.0) -> dict:
+    """Every face type talking once at each distance, beside the two others silent
+    (``noise_sigma``: extra sensor noise, grey levels)."""
     detector = make_detector(cfg.faces, cfg.camera("wide"))
     timings: dict[str, list[float]] = {"render": [], "measure_per_face": []}
     samples: list[Sample] = []
@@ -148,7 +153,7 @@ def bench_mouth(cfg: RobotConfig, seconds: float = 3.0) -> dict:
             for shift in range(len(FACES)):  # each face type at each bearing, and talking
                 faces = FACES[shift:] + FACES[:shift]
                 samples += scene_samples(cfg, distance, faces, shift % len(FACES), scene,
-                                         seconds, detector, timings)
+                                         seconds, detector, timings, noise_sigma)
                 scene += 1
     rows: dict = {}
     for face in FACES:
@@ -174,11 +179,13 @@ def bench_mouth(cfg: RobotConfig, seconds: float = 3.0) -> dict:
                         "silent_mean": float(np.mean(silent))},
             "measure_ms_per_face": float(np.median(timings["measure_per_face"]) * 1e3),
             "render_ms_per_frame": float(np.median(timings["render"]) * 1e3),
-            "scenes": scene, "seconds_per_scene": seconds}
+            "scenes": scene, "seconds_per_scene": seconds, "noise_sigma": noise_sigma}
 
 
 def lines(result: dict) -> list[str]:
-    out = ["visual speech activity, wide camera panning and saccading, three faces a scene:",
+    out = ["visual speech activity, wide camera panning and saccading, three faces a scene"
+           + (f", sensor noise {result['noise_sigma']:g} grey levels:"
+              if result["noise_sigma"] else ":"),
            "  face@distance     talking  silent   AUC   frames scored / None"]
     for key, r in result["faces"].items():
         out.append(f"  {key:<16} {r['talking_mean']:7.2f} {r['silent_mean']:7.2f} "

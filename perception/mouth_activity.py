@@ -54,7 +54,7 @@ class MouthSettings:
     match_scale: float = 1.5
     max_gap_s: float = 0.2
     gain: float = 2.0
-    steady: float = 0.3
+    steady: float = 0.1
 
 
 def template_transform(landmarks_px: tuple[Point, ...] | np.ndarray) -> np.ndarray:
