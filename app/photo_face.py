@@ -29,7 +29,7 @@ class _Source:
     resolutions (level k is 2**-k of the photograph's), and its box and mouth in region
     pixels at full resolution."""
 
-    levels: tuple[np.ndarray, ...]  # BGRA float32
+    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # BGR uint8, alpha float32
     box: tuple[float, float, float, float]
     mouth: tuple[float, float]
     mouth_half_w: float
@@ -44,17 +44,16 @@ def _source(name: str) -> _Source:
     y0 = max(0, int(by - MARGIN[1] * bh))
     x1 = min(img.shape[1], int(bx + bw + MARGIN[2] * bw))
     y1 = min(img.shape[0], int(by + bh + MARGIN[3] * bh))
-    region = img[y0:y1, x0:x1].astype(np.float32)
+    region = np.ascontiguousarray(img[y0:y1, x0:x1])
     yy, xx = np.mgrid[y0:y1, x0:x1].astype(np.float32)
     r = np.hypot((xx - (bx + bw / 2)) / (0.5 * bw * (1 + MARGIN[0])),
                  (yy - (by + bh / 2)) / (0.5 * bh * (1 + MARGIN[1])))
-    alpha = np.clip((1.0 - r) / FEATHER, 0.0, 1.0)
-    bgra = np.dstack([region, alpha]).astype(np.float32)
-    levels = [bgra]
+    alpha = np.clip((1.0 - r) / FEATHER, 0.0, 1.0).astype(np.float32)
+    levels = [(region, alpha)]
     for _ in range(1, LEVELS):
-        prev = levels[-1]
-        levels.append(cv2.resize(prev, (max(1, prev.shape[1] // 2), max(1, prev.shape[0] // 2)),
-                                 interpolation=cv2.INTER_AREA))
+        size = (max(1, levels[-1][0].shape[1] // 2), max(1, levels[-1][0].shape[0] // 2))
+        levels.append(tuple(cv2.resize(x, size, interpolation=cv2.INTER_AREA)
+                            for x in levels[-1]))  # type: ignore[arg-type]
     m = PHOTO_MOUTHS[name]
     return _Source(tuple(levels), (bx - x0, by - y0, bw, bh),
                    (m.centre_px[0] - x0, m.centre_px[1] - y0), m.half_width_px,
@@ -75,7 +74,7 @@ def draw_photo_face(img: np.ndarray, name: str, u: float, v: float, w: float, fy
     sx = w / bw  # image px per region px
     sy = sx * fy_fx
     h = bh * sy
-    full = src.levels[0]
+    full = src.levels[0][0]
     # the pasted region's corners in the image, clipped to it
     ox, oy = u - (bx + bw / 2) * sx, v - (by + bh / 2) * sy  # region origin in the image
     x0, y0 = max(0, int(np.floor(ox))), max(0, int(np.floor(oy)))
@@ -83,33 +82,49 @@ def draw_photo_face(img: np.ndarray, name: str, u: float, v: float, w: float, fy
     y1 = min(img.shape[0], int(np.ceil(oy + full.shape[0] * sy)))
     if x1 - x0 < 2 or y1 - y0 < 2:
         return
-    xs = np.arange(x0, x1, dtype=np.float32)
-    ys = np.arange(y0, y1, dtype=np.float32)
-    # the jaw: image rows below the mouth line sample rows higher up, by ``drop`` px
-    mouth_u, mouth_v = ox + src.mouth[0] * sx, oy + src.mouth[1] * sy
-    chin_v = oy + src.chin_y * sy
-    drop = opening * h
-    band = 0.04 * h
-    rows = (_smoothstep((ys - (mouth_v - band)) / (2 * band))
-            * (1.0 - _smoothstep((ys - chin_v - drop) / (0.3 * h))))
-    half = src.mouth_half_w * sx
-    cols = 1.0 - _smoothstep((np.abs(xs - mouth_u) - 1.2 * half) / (0.25 * w))
-    map_y_img = ys[:, None] - drop * rows[:, None] * cols[None, :]
     level = 0
     while level + 1 < LEVELS and sx * 2 ** (level + 1) <= 1.0:
         level += 1
     f = 2.0 ** -level  # level px per region px
-    map_x = np.broadcast_to(((xs - ox) / sx * f)[None, :], map_y_img.shape).astype(np.float32)
-    map_y = ((map_y_img - oy) / sy * f).astype(np.float32)
-    face = cv2.remap(src.levels[level], map_x, map_y, cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
-    if drop > 0.5:  # the opening between the lips, darkest in its middle
-        mask = np.zeros(face.shape[:2], np.float32)
-        cv2.ellipse(mask, (round((mouth_u - x0) * 16), round((mouth_v + drop / 2 - y0) * 16)),
-                    (max(1, round(0.8 * half * 16)), max(1, round(drop / 2 * 16))), 0, 0, 360,
-                    0.8, -1, cv2.LINE_AA, 4)
-        face[..., :3] *= (1.0 - mask)[..., None]
-        face[..., :3] += (mask * 30.0)[..., None]
+    bgr, alpha = src.levels[level]
+    mouth_u, mouth_v = ox + src.mouth[0] * sx, oy + src.mouth[1] * sy
+    half = src.mouth_half_w * sx
+    drop = opening * h
+    size = (x1 - x0, y1 - y0)
+    if drop <= 0.0:  # a still face: scale and place only
+        to_src = np.array([[f / sx, 0.0, (x0 - ox) * f / sx], [0.0, f / sy, (y0 - oy) * f / sy]])
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        face = cv2.warpAffine(bgr, to_src, size, flags=flags, borderMode=cv2.BORDER_REPLICATE)
+        a = cv2.warpAffine(alpha, to_src, size, flags=flags, borderMode=cv2.BORDER_CONSTANT)
+    else:  # the jaw: rows below the mouth line sample rows higher up, by ``drop`` px
+        xs = np.arange(x0, x1, dtype=np.float32)
+        ys = np.arange(y0, y1, dtype=np.float32)
+        chin_v = oy + src.chin_y * sy
+        band = 0.04 * h
+        rows = (_smoothstep((ys - (mouth_v - band)) / (2 * band))
+                * (1.0 - _smoothstep((ys - chin_v - drop) / (0.3 * h))))
+        cols = 1.0 - _smoothstep((np.abs(xs - mouth_u) - 1.2 * half) / (0.25 * w))
+        map_y = ((ys[:, None] - drop * np.outer(rows, cols) - oy) * (f / sy)).astype(np.float32)
+        map_x = np.empty_like(map_y)
+        map_x[:] = ((xs - ox) * (f / sx))[None, :]
+        face = cv2.remap(bgr, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        a = cv2.remap(alpha, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        _open_mouth(face, mouth_u - x0, mouth_v + drop / 2 - y0, 0.8 * half, drop / 2)
     roi = img[y0:y1, x0:x1]
-    a = face[..., 3:4]
-    roi[:] = (roi.astype(np.float32) * (1.0 - a) + face[..., :3] * a + 0.5).astype(np.uint8)
+    roi[:] = cv2.blendLinear(face, roi, a, 1.0 - a)
+
+
+def _open_mouth(face: np.ndarray, u: float, v: float, half_w: float, half_h: float) -> None:
+    """Darken an ellipse of ``face`` (the opening between the lips), darkest inside."""
+    u0, v0 = max(0, int(u - half_w) - 1), max(0, int(v - half_h) - 1)
+    u1 = min(face.shape[1], int(np.ceil(u + half_w)) + 2)
+    v1 = min(face.shape[0], int(np.ceil(v + half_h)) + 2)
+    if u1 - u0 < 1 or v1 - v0 < 1:
+        return
+    mask = np.zeros((v1 - v0, u1 - u0), np.float32)
+    cv2.ellipse(mask, (round((u - u0) * 16), round((v - v0) * 16)),
+                (max(1, round(half_w * 16)), max(1, round(half_h * 16))), 0, 0, 360, 0.8, -1,
+                cv2.LINE_AA, 4)
+    dark = np.full((v1 - v0, u1 - u0, 3), 30, np.uint8)
+    patch = face[v0:v1, u0:u1]
+    patch[:] = cv2.blendLinear(dark, patch, mask, 1.0 - mask)
