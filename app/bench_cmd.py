@@ -21,7 +21,7 @@ GOALS = {"step_us_p99": 30.0, "compare_sweep_s": 2.0}
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="performance benchmarks")
     p.add_argument("name", choices=("gaze", "loop", "decoder", "detect", "doa", "belief",
-                                    "replay", "latency"),
+                                    "replay", "latency", "mouth"),
                    help="what to measure")
     p.add_argument("--steps", type=int, default=20000, help="gaze: controller steps to time")
     p.add_argument("--cycles", type=int, default=5000, help="loop: cycles to run")
@@ -29,7 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="loop: run a perception-like CPU load beside both loops")
     p.add_argument("--chunks", type=int, default=100_000, help="decoder: chunks to feed")
     p.add_argument("--seconds", type=float, default=3.0,
-                   help="detect: seconds per detector and camera")
+                   help="detect: seconds per detector and camera; mouth: seconds per scene")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="mouth: extra sensor noise, grey levels (standard deviation)")
     p.add_argument("--trials", type=int, default=40, help="doa: simulated rooms")
     p.add_argument("--log-seconds", dest="seconds_log", type=float, default=60.0,
                    help="replay: seconds of the bundled world to record and replay")
@@ -96,6 +98,12 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         from app.bench_detect import bench_detect, lines
 
         return _print(args, bench_detect(cfg, max(0.2, args.seconds)), lines)
+    if args.name == "mouth":
+        from app.bench_mouth import bench_mouth
+        from app.bench_mouth import lines as mouth_lines
+
+        return _print(args, bench_mouth(cfg, max(0.5, args.seconds), max(0.0, args.noise)),
+                      mouth_lines)
     if args.name == "latency":
         from app.bench_latency import bench_latency
         from app.bench_latency import lines as latency_lines

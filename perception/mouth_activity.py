@@ -158,7 +158,7 @@ def register(previous: np.ndarray, current: np.ndarray) -> tuple[float, float]:
     (current(x) ~ previous(x - shift)), by phase correlation; (0, 0) if the match is weak or
     implausibly far, so a bad registration falls back to the landmarks' alignment."""
     (dx, dy), response = cv2.phaseCorrelate(previous, current, _hanning(previous.shape))
-    if response < MIN_RESPONSE or math.hypot(dx, dy) > MAX_SHIFT_PX:
+    if not response >= MIN_RESPONSE or not math.hypot(dx, dy) <= MAX_SHIFT_PX:  # NaN too
         return 0.0, 0.0
     return float(dx), float(dy)
 
