@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,12 +57,18 @@ def eye_yaw_rad(t_s: float) -> float:
     return PAN_RAD * math.sin(2 * math.pi * t_s / PAN_PERIOD_S) + SACCADE_RAD * (jumps % 2)
 
 
-def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], talker: int,
-                  scene: int, seconds: float, detector, timings: dict[str, list[float]],
-                  noise_sigma: float = 0.0) -> list[Sample]:
-    """Render and score one scene: ``faces`` at ``distance_m`` and BEARINGS_DEG, ``talker``
-    talking throughout, for ``seconds`` at 25 frames per second, with Gaussian sensor noise
-    of ``noise_sigma`` grey levels added to the renderer's own."""
+def talks(speech: tuple[float, float], t_s: float) -> bool:
+    """Whether ``t_s`` lies in the speech interval (start inclusive, end exclusive)."""
+    return speech[0] <= t_s < speech[1]
+
+
+def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...],
+                  speech: tuple[tuple[float, float], ...], scene: int, seconds: float,
+                  detector, timings: dict[str, list[float]], noise_sigma: float = 0.0
+                  ) -> list[Sample]:
+    """Render and score one scene: ``faces`` at ``distance_m`` and BEARINGS_DEG, each talking
+    in its ``speech`` interval, for ``seconds`` at 25 frames per second, with Gaussian sensor
+    noise of ``noise_sigma`` grey levels added to the renderer's own."""
     cam = cfg.camera("wide")
     model = CameraModel.from_config(cam)
     base = camera_pose(cfg.kinematics, cam, GazeAngles())
@@ -71,12 +77,13 @@ def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], t
     for i, (face, bearing) in enumerate(zip(faces, BEARINGS_DEG)):
         az = math.radians(bearing)
         pos = (distance_m * math.cos(az), distance_m * math.sin(az), eye_z + 0.05 * (i - 1))
-        people.append(PersonState(f"p{i}", pos, i == talker, 0.15, SKINS[i], face))
+        people.append(PersonState(f"p{i}", pos, False, 0.15, SKINS[i], face))
     rng = np.random.default_rng(scene)
     perception = FacePerception(cfg, cam, JointHistory(span_s=1.0), detector)
     out = []
     for k in range(round(seconds * 25)):
         t = k * 0.04
+        people = [replace(p, speaking=talks(speech[i], t)) for i, p in enumerate(people)]
         angles = GazeAngles(eye_yaw_rad=eye_yaw_rad(t))
         perception.history.add(t, angles)
         pose = camera_pose(cfg.kinematics, cam, angles)
@@ -100,7 +107,7 @@ def scene_samples(cfg: RobotConfig, distance_m: float, faces: tuple[str, ...], t
             if not near or min(near)[0] > 0.5:
                 continue
             i = min(near)[1]
-            out.append(Sample(t, scene, i, faces[i], distance_m, i == talker, score))
+            out.append(Sample(t, scene, i, faces[i], distance_m, people[i].speaking, score))
     return out
 
 
@@ -142,19 +149,28 @@ def window_accuracy(samples: list[Sample]) -> tuple[int, int]:
 
 
 def bench_mouth(cfg: RobotConfig, seconds: float = 3.0, noise_sigma: float = 0.0) -> dict:
-    """Every face type talking once at each distance, beside the two others silent
-    (``noise_sigma``: extra sensor noise, grey levels)."""
+    """Every face type talking once at each distance, beside the two others silent, and a
+    turn-taking scene per distance (``noise_sigma``: extra sensor noise, grey levels)."""
     detector = make_detector(cfg.faces, cfg.camera("wide"))
     timings: dict[str, list[float]] = {"render": [], "measure_per_face": []}
     samples: list[Sample] = []
+    turns: list[Sample] = []
     scene = 0
+    never, always = (0.0, 0.0), (0.0, seconds + 1.0)
     with single_threaded_opencv():
         for distance in DISTANCES_M:
             for shift in range(len(FACES)):  # each face type at each bearing, and talking
                 faces = FACES[shift:] + FACES[:shift]
-                samples += scene_samples(cfg, distance, faces, shift % len(FACES), scene,
-                                         seconds, detector, timings, noise_sigma)
+                speech = tuple(always if i == shift else never for i in range(len(FACES)))
+                samples += scene_samples(cfg, distance, faces, speech, scene, seconds,
+                                         detector, timings, noise_sigma)
                 scene += 1
+            # turn-taking: each face talks for a third of the scene in turn
+            third = seconds / len(FACES)
+            speech = tuple((i * third, (i + 1) * third) for i in range(len(FACES)))
+            turns += scene_samples(cfg, distance, FACES, speech, scene, seconds, detector,
+                                   timings, noise_sigma)
+            scene += 1
     rows: dict = {}
     for face in FACES:
         for distance in DISTANCES_M:
@@ -173,7 +189,9 @@ def bench_mouth(cfg: RobotConfig, seconds: float = 3.0, noise_sigma: float = 0.0
     talk = [s.score for s in samples if s.talking and s.score is not None]
     silent = [s.score for s in samples if not s.talking and s.score is not None]
     hits, total = window_accuracy(samples)
+    turn_hits, turn_total = window_accuracy(turns)
     return {"faces": rows, "window_accuracy": by_distance,
+            "turn_taking": {"hits": turn_hits, "windows": turn_total},
             "overall": {"auc": roc_auc(talk, silent), "hits": hits, "windows": total,
                         "talking_mean": float(np.mean(talk)),
                         "silent_mean": float(np.mean(silent))},
@@ -195,6 +213,9 @@ def lines(result: dict) -> list[str]:
     o = result["overall"]
     out.append(f"  highest score is the talker over {WINDOW_S:g} s windows: {acc}; "
                f"all {o['hits']}/{o['windows']}")
+    tt = result["turn_taking"]
+    out.append(f"  turn-taking scenes (each face talks a third, in turn): highest score is the "
+               f"talker in {tt['hits']}/{tt['windows']} windows with one talker")
     out.append(f"  overall: talking {o['talking_mean']:.2f}, silent {o['silent_mean']:.2f}, "
                f"AUC {o['auc']:.3f}")
     out.append(f"  measurements with mouth activity {result['measure_ms_per_face']:.2f} ms per "
