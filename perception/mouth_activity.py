@@ -3,15 +3,18 @@
 Sound direction alone does not tell which visible face talks in a reverberant room; the
 mouth's motion is independent evidence. Each face is aligned by YuNet's five landmarks (a
 similarity transform fitted to a fixed template, so the robot's own eye motion, which moves
-and scales the face in the image, cancels), and two small grayscale patches are cut: the
-mouth and a still region (nose and cheeks between the eyes and the mouth). Each patch is
-normalised to zero mean and by their common contrast. A face's change from the previous frame
-of the same face is the mean absolute difference of its normalised patches (at the best shift
-by a patch pixel, which absorbs landmark jitter); the still region's
-change measures what noise, resampling and landmark jitter alone give. Over a short window
-(by the frames' stamps) the score is ``M / (M + gain * S)`` of the mean mouth change M and the
-mean still change S: near 0 for a still mouth, near 1 for one that moves much more than the
-rest of the face. A face seen for the first time, or without landmarks, has no score (None).
+and scales the face in the image, cancels), and three small grayscale patches are cut: the
+upper face (brows to nose), the mouth, and a still region (nose and cheeks). Between two
+frames of the same face the landmarks jitter by about a pixel, as much as a mouth moves, so
+the alignment's rotation and scale are steadied over frames and the shift is refined by phase
+correlation of the upper face against the previous frame's. The change of a region is the
+mean absolute difference of its patches, zero mean and normalised by the face's contrast (at
+the best shift by a patch pixel); the still region's change measures what noise, resampling
+and misalignment alone give. Over a short window (by the frames' stamps) the score is
+``M / (M + gain * S)`` of the mean mouth change M and the mean still change S: about 0.3 for
+a still mouth, towards 1 for one that moves much more than the rest of the face. A face seen
+for the first time, or without landmarks, has no score (None). Faces pair with the previous
+frame's by their boxes, carried by the camera's own rotation when the caller knows it.
 """
 
 from __future__ import annotations
