@@ -130,12 +130,16 @@ def _eye_height(cfg: RobotConfig) -> float:
     return float(camera_pose(cfg.kinematics, cfg.camera("wide"), GazeAngles()).position_m[2])
 
 
-@pytest.mark.parametrize("pan", [False, True])
-def test_a_talking_drawn_face_scores_higher_than_a_silent_one(cfg: RobotConfig,
-                                                              pan: bool) -> None:
+@pytest.mark.parametrize(("talker", "silent", "pan"), [
+    ("drawn", "drawn", False), ("drawn", "drawn", True), ("astronaut", "drawn", True),
+    ("camera", "astronaut", True)])
+def test_a_talking_face_scores_higher_than_a_silent_one(cfg: RobotConfig, talker: str,
+                                                        silent: str, pan: bool) -> None:
+    if (talker, silent) != ("drawn", "drawn"):
+        pytest.importorskip("skimage")
     z = _eye_height(cfg)
-    people = [PersonState("talks", (2.0, 0.5, z), True, 0.15, SKIN),
-              PersonState("silent", (2.0, -0.5, z), False, 0.15, SKIN)]
+    people = [PersonState("talks", (2.0, 0.5, z), True, 0.15, SKIN, talker),
+              PersonState("silent", (2.0, -0.5, z), False, 0.15, SKIN, silent)]
     scores = _scene_scores(cfg, people, 1.2, pan)
     assert scores["talks"][0] is None and scores["silent"][0] is None  # new faces
     talks = [s for s in scores["talks"][8:] if s is not None]
