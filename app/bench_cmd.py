@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="detect: seconds per detector and camera; mouth: seconds per scene")
     p.add_argument("--noise", type=float, default=0.0,
                    help="mouth: extra sensor noise, grey levels (standard deviation)")
+    p.add_argument("--closed-loop", dest="closed_loop", action="store_true",
+                   help="mouth: also run the bundled photo world closed loop")
     p.add_argument("--trials", type=int, default=40, help="doa: simulated rooms")
     p.add_argument("--log-seconds", dest="seconds_log", type=float, default=60.0,
                    help="replay: seconds of the bundled world to record and replay")
@@ -102,8 +104,12 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         from app.bench_mouth import bench_mouth
         from app.bench_mouth import lines as mouth_lines
 
-        return _print(args, bench_mouth(cfg, max(0.5, args.seconds), max(0.0, args.noise)),
-                      mouth_lines)
+        result = bench_mouth(cfg, max(0.5, args.seconds), max(0.0, args.noise))
+        if args.closed_loop:
+            from app.bench_mouth import closed_loop
+
+            result["closed_loop"] = closed_loop(cfg)
+        return _print(args, result, mouth_lines)
     if args.name == "latency":
         from app.bench_latency import bench_latency
         from app.bench_latency import lines as latency_lines

@@ -200,6 +200,66 @@ def bench_mouth(cfg: RobotConfig, seconds: float = 3.0, noise_sigma: float = 0.0
             "scenes": scene, "seconds_per_scene": seconds, "noise_sigma": noise_sigma}
 
 
+def closed_loop(cfg: RobotConfig, world_file: str | None = None) -> dict:
+    """The bundled photo world (or ``world_file``) run closed loop by ``Simulation``, the robot
+    turning to whoever it attends: per camera and person, the mean mouth activity of the
+    measurements near that person while talking and while silent, and the ROC AUC."""
+    from importlib import resources
+
+    from app.simulation import Simulation
+    from app.world import World, load_world
+
+    path = world_file or str(resources.files("app").joinpath("worlds/photos.yaml"))
+    world = World(load_world(path))
+    rows: list[tuple[str, str, bool, float]] = []
+
+    def on_frames(t: float, results: list, _decision: object) -> None:
+        people = world.people_at(t)
+        for r in results:
+            for m in r.measurements:
+                if m.mouth_activity is None or not people:
+                    continue
+                d, i = min((math.dist(m.position_m(), q.position_m), i)
+                           for i, q in enumerate(people))
+                if d < 0.6:  # the measurement is of this person
+                    rows.append((r.frame.camera, people[i].name, people[i].speaking,
+                                 m.mouth_activity))
+
+    Simulation(cfg, world, seed=0, on_frames=on_frames).run()
+    out: dict = {"world": world.spec.name, "cameras": {}}
+    for cam in cfg.cameras:
+        per: dict = {}
+        for person in world.spec.people:
+            sel = [r for r in rows if r[0] == cam.name and r[1] == person.name]
+            talk = [r[3] for r in sel if r[2]]
+            silent = [r[3] for r in sel if not r[2]]
+            per[person.name] = {"face": person.face, "talking_mean": _mean(talk),
+                                "silent_mean": _mean(silent), "talking_n": len(talk),
+                                "silent_n": len(silent), "auc": roc_auc(talk, silent)}
+        sel = [r for r in rows if r[0] == cam.name]
+        per["all"] = {"auc": roc_auc([r[3] for r in sel if r[2]],
+                                     [r[3] for r in sel if not r[2]])}
+        out["cameras"][cam.name] = per
+    return out
+
+
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+def closed_loop_lines(result: dict) -> list[str]:
+    out = [f"closed loop on world {result['world']!r} (the robot turning to whom it attends):"]
+    for cam, per in result["cameras"].items():
+        for name, r in per.items():
+            if name == "all":
+                out.append(f"  {cam:<7} all faces: AUC {r['auc']:.3f}")
+                continue
+            out.append(f"  {cam:<7} {name} ({r['face']}): talking {r['talking_mean']:.2f} "
+                       f"({r['talking_n']} frames), silent {r['silent_mean']:.2f} "
+                       f"({r['silent_n']}), AUC {r['auc']:.3f}")
+    return out
+
+
 def lines(result: dict) -> list[str]:
     out = ["visual speech activity, wide camera panning and saccading, three faces a scene"
            + (f", sensor noise {result['noise_sigma']:g} grey levels:"
@@ -221,4 +281,6 @@ def lines(result: dict) -> list[str]:
     out.append(f"  measurements with mouth activity {result['measure_ms_per_face']:.2f} ms per "
                f"face (median), render "
                f"{result['render_ms_per_frame']:.1f} ms per frame")
+    if "closed_loop" in result:
+        out += closed_loop_lines(result["closed_loop"])
     return out

@@ -206,3 +206,12 @@ def test_an_unknown_face_is_rejected_naming_its_key(tmp_path: Path) -> None:
     path.write_text("name: w\nduration_s: 5\npeople:\n  - name: a\n    path: [[0, 2, 0, 1.5]]\n"
                     "    face: camera\n", encoding="utf-8")
     assert load_world(path).people[0].face == "camera"
+
+
+def test_the_bundled_photo_world_has_talking_photo_faces() -> None:
+    from importlib import resources
+
+    path = resources.files("app").joinpath("worlds/photos.yaml")
+    spec = load_world(str(path))
+    assert [p.face for p in spec.people] == ["astronaut", "camera", "drawn"]
+    assert all(p.speaking for p in spec.people)
