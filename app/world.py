@@ -23,6 +23,7 @@ import numpy as np
 
 from app.room_acoustics import sabine_absorption
 from app.voices import BUILT_IN
+from app.photos import FACE_PHOTOS
 from config.loader import parse_yaml
 from config.schema import Exhibit
 from config.validate import ConfigError, build, field, join
@@ -43,7 +44,8 @@ class PersonSpec:
     frame, interpolated linearly and held before the first and after the last; ``speaking``:
     (start_s, end_s) intervals of speech; ``skin``: the face's (b, g, r) colour;
     ``voice_seed``: seeds the person's voice so it is the same on every run; ``voice``: whose
-    voice it is (``app.voices``: synthetic, espeak-ng, a real recording).
+    voice it is (``app.voices``: synthetic, espeak-ng, a real recording); ``face``: "drawn",
+    or a photograph of ``app.photos.FACE_PHOTOS`` whose mouth moves while speaking.
     """
 
     name: str
@@ -53,6 +55,7 @@ class PersonSpec:
     face_width_m: float = field(0.15, gt=0.05, lt=0.4)
     voice_seed: int = field(0, ge=0)
     voice: str = "synthetic"  # or espeak, arctic, or a WAV file's path (``app.voices``)
+    face: str = field("drawn", choices=("drawn", *FACE_PHOTOS))
 
     def validate(self, path: str) -> None:
         times = [w[0] for w in self.path]
@@ -128,13 +131,15 @@ class WorldSpec:
 
 @dataclass(frozen=True)
 class PersonState:
-    """A person at one instant: face centre (global frame), whether speaking, face size, skin."""
+    """A person at one instant: face centre (global frame), whether speaking, face size, skin,
+    and the face drawn ("drawn" or a photograph's name)."""
 
     name: str
     position_m: Vec3
     speaking: bool
     face_width_m: float
     skin: Bgr
+    face: str = "drawn"
 
 
 def load_world(path: str | Path | None = None) -> WorldSpec:
@@ -216,6 +221,6 @@ class World:
         t_s = self.scenario_time(t_s)
         return tuple(
             PersonState(p.name, _interpolate(p.path, times, t_s), speaking_at(p, t_s),
-                        p.face_width_m, p.skin)
+                        p.face_width_m, p.skin, p.face)
             for p, times in zip(self.spec.people, self._times)
         )

@@ -14,9 +14,10 @@ class FaceMeasurement:
     range from the face's size, and their covariance.
 
     ``covariance`` is over (azimuth_rad, elevation_rad, range_m); ``box_px`` is the detector's
-    box (x, y, w, h) in the image; ``origin_m`` the camera's position at capture time.
-    ``mouth_activity`` in [0, 1]: how much the mouth moved lately (visual speech activity),
-    None where it could not be measured (a new face, no landmarks).
+    box (x, y, w, h) in the image; ``origin_m`` the camera's position at capture time;
+    ``mouth_activity`` the visual speech activity in [0, 1] of the face's mouth over the last
+    few tenths of a second (``perception.mouth_activity``; about 0.5 and above: talking), None
+    when the face is new to its camera or has no landmarks.
     """
 
     stamp_s: float
