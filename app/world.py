@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.photos import FACE_PHOTOS
 from app.room_acoustics import sabine_absorption
 from app.voices import BUILT_IN
-from app.photos import FACE_PHOTOS
 from config.loader import parse_yaml
 from config.schema import Exhibit
 from config.validate import ConfigError, build, field, join
