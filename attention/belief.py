@@ -222,8 +222,10 @@ class Belief:
                 if tr is None:
                     if kind != "new":
                         self.counts["duplicates"] += 1
-                    elif (new := self._new_track(stamp_s, m)) is not None:
-                        self._tracks.append(new)
+                        continue
+                    if (tr := self._new_track(stamp_s, m)) is None:
+                        continue
+                    self._tracks.append(tr)
                 elif tr.unseen_speaker:
                     if not tr.reset_position(*face_position(m), self.model.initial_velocity_cov):
                         self.counts["refused_updates"] += 1

@@ -38,7 +38,12 @@ TEMPERING = 0.5  # per-block likelihood exponent: blocks overlap in the tracker'
 RESET_S = 0.3  # after a silence this long the speaker is mostly open again
 MOUTH_FRESH_S = 0.3  # a mouth seen moving (or still) this recently counts
 VISIBLE_S = 0.5  # a face track seen this recently is visible
-MOUTH_STILL = 0.25  # a fresh mouth score below this: the face is seen not talking
+# Mouth scores (``perception.mouth_activity``, ``robotinho bench mouth``): talking faces
+# 0.52-0.72, still ones 0.28-0.54 (a photograph's turned face highest)
+MOUTH_EVEN = 0.45  # as likely talking as not
+MOUTH_SLOPE = 4.0  # log odds per unit of score: a talker (0.7) against a still face (0.3): x5
+MOUTH_CAP = 5.0  # the mouth alone never outweighs the voice more than this
+MOUTH_STILL = 0.35  # a fresh mouth score below this: the face is seen not talking
 _UNIFORM = 1.0 / math.pi  # density of a cone angle anywhere in [-pi/2, pi/2]
 
 
@@ -83,9 +88,11 @@ def cone_likelihood(d2: float, var: float) -> float:
 
 
 def mouth_odds(activity: float, weight: float) -> float:
-    """The likelihood factor of a mouth score in [0, 1]: its odds of talking, 1 at 0.5."""
-    a = min(max(activity, 0.0), 1.0)
-    return ((a + 0.05) / (1.05 - a)) ** weight
+    """The likelihood factor of a mouth score in [0, 1]: exp(``MOUTH_SLOPE`` (a - ``MOUTH_EVEN``))
+    to the power ``weight``, 1 at the score between a still and a talking mouth, within
+    1/``MOUTH_CAP`` .. ``MOUTH_CAP``."""
+    x = weight * MOUTH_SLOPE * (min(max(activity, 0.0), 1.0) - MOUTH_EVEN)
+    return math.exp(max(-math.log(MOUTH_CAP), min(math.log(MOUTH_CAP), x)))
 
 
 def visible(tr: Track, t_s: float) -> bool:

@@ -81,7 +81,9 @@ def conversation(b: Belief, t: float, turns, mouths=None, outliers=()) -> float:
 def test_likelihoods_and_mouth_odds() -> None:
     assert cone_likelihood(0.0, 0.01) > 10 * cone_likelihood(16.0, 0.01)
     assert cone_likelihood(400.0, 0.01) > 0.0  # outliers are possible, not impossible
-    assert mouth_odds(0.5, 1.0) == 1.0 and mouth_odds(0.9, 1.0) > 3.0 > 0.4 > mouth_odds(0.1, 1.0)
+    assert mouth_odds(0.45, 1.0) == 1.0 and mouth_odds(0.0, 0.0) == 1.0
+    assert mouth_odds(0.7, 1.0) / mouth_odds(0.3, 1.0) > 4.0
+    assert 0.2 <= mouth_odds(0.0, 5.0) < mouth_odds(1.0, 5.0) <= 5.0
 
 
 def test_the_voice_goes_to_the_face_that_explains_it_and_single_outliers_do_not_move_it(
@@ -115,8 +117,8 @@ def test_a_moving_mouth_decides_between_faces_on_one_cone() -> None:
     near_ben = (2.0, -0.35, 1.5)
     b = Belief(SETTINGS)
     t = 0.0
-    while t < 0.4:
-        see(b, (ANNA, near_ben), t)
+    while t < 0.4:  # faces new to the belief come with mouth scores too
+        see(b, (ANNA, near_ben), t, mouths={0: 0.45, 1: 0.45})
         t += DT
     quiet = track_near(b, near_ben, t).track_id
     talker = track_near(b, ANNA, t).track_id
