@@ -8,8 +8,10 @@ ships where it is installed. Each scene runs closed loop (``app.simulation``: re
 cameras, the room's acoustics, the board emulator) in rooms of RT60 0.2-0.6 s at SNR 10-30 dB
 (speech at 2 m over the room's noise). Per condition it reports the share of speech time
 with the gaze on a speaker (each turn after its first 0.5 s), the time from a new speaker's
-voice onset to the gaze, the turns away from a speaker, and the unseen-speaker hypotheses
-started and how many were wrong (started while every speaker was in a camera's view).
+voice onset to the gaze, the turns away from a speaker, how often the voice is credited to
+the one who talks (frames with one speaker: the tracks heard in the last 0.3 s are theirs
+alone), and the unseen-speaker hypotheses started and how many were wrong (started while
+every speaker was in a camera's view).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from gaze.kinematics import camera_pose
 RT60S_S = (0.2, 0.4, 0.6)
 SNRS_DB = (10.0, 20.0, 30.0)
 GOALS = {"share": 0.9, "latency_s": 0.5, "away_s": 0.3}
+CREDIT_RECENT_S = 0.3  # a track credited with a voiced block this recently is heard now
 SENSOR_NOISE_DB = -75.0  # the microphones' own noise, under every room's
 
 
@@ -50,7 +53,7 @@ class Seat:
 SCENES: dict[str, tuple[Seat, ...]] = {
     "pair": (Seat(math.radians(16), 1.9, 1.55, "astronaut", "espeak"),
              Seat(math.radians(-20), 1.6, 1.45, "drawn", "synthetic")),
-    "trio, one aside": (Seat(math.radians(24), 2.2, 1.6, "drawn", "espeak"),
+    "trio": (Seat(math.radians(24), 2.2, 1.6, "drawn", "espeak"),
                         Seat(math.radians(-8), 1.7, 1.5, "camera", "recorded"),
                         Seat(math.radians(-55), 1.4, 1.55, "drawn", "espeak")),
     "four": (Seat(math.radians(42), 1.5, 1.6, "drawn", "synthetic"),
@@ -96,8 +99,9 @@ def scene_world(name: str, rt60_s: float, snr_db: float, seed: int, recorded: st
     ambient_db = 20.0 * math.log10(SPEECH_RMS / 2.0) - snr_db
     spec = {"name": f"{name}, RT60 {rt60_s:g} s, SNR {snr_db:g} dB",
             "duration_s": round(max(e for _, _, e in turns) + 1.0, 2), "seed": seed,
-            "noise_level_db": SENSOR_NOISE_DB, "ambient_noise_db": round(ambient_db, 2),
-            "room": {"width_m": 6.0, "depth_m": 5.0, "rt60_s": rt60_s},
+            "noise_level_db": SENSOR_NOISE_DB,
+            "room": {"width_m": 6.0, "depth_m": 5.0, "rt60_s": rt60_s,
+                     "ambient_noise_db": round(ambient_db, 2)},
             "exhibits": [], "people": people}
     return build(WorldSpec, spec)
 
@@ -118,13 +122,21 @@ def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int) -> dict:
         cfg.attention.arbiter, explain_every_s=0.0)))
     world = World(spec)
     hypotheses: dict[int, bool] = {}  # track id -> wrong (every speaker then in view)
+    credits: list[bool] = []  # per frame with one speaker: the voice credited to them alone
     sim: Simulation | None = None
 
     def on_frames(t_s: float, _results, _decision) -> None:
         assert sim is not None
-        for p in sim.pipeline.persons(t_s):
+        persons = sim.pipeline.persons(t_s)
+        for p in persons:
             if p.unseen_speaker and p.track_id not in hypotheses:
                 hypotheses[p.track_id] = _all_speakers_in_view(sim, t_s)
+        truth = sim.world.people_at(t_s)
+        talking = [q for q in truth if q.speaking]
+        if len(talking) == 1:
+            heard = {_nearest(truth, p.position_m) for p in persons
+                     if t_s - p.last_voice_s <= CREDIT_RECENT_S}
+            credits.append(heard == {talking[0].name})
 
     sim = Simulation(cfg, world, seed, on_frames=on_frames)
     sim.run()
@@ -133,7 +145,15 @@ def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int) -> dict:
     return {"scene": spec.name, "share": sa.share, "speech_s": sa.speech_s,
             "latencies_s": list(sa.latencies_s), "away_s": list(sa.away_s),
             "hypotheses": len(hypotheses), "wrong_hypotheses": sum(hypotheses.values()),
+            "credit_accuracy": float(np.mean(credits)) if credits else math.nan,
             "id_switches": sim.log.tracking.result().id_switches}
+
+
+def _nearest(truth, position_m) -> str | None:
+    """The true person nearest ``position_m`` (None if nobody is within 1 m)."""
+    best = min(truth, key=lambda q: math.dist(q.position_m, position_m), default=None)
+    return best.name if best is not None and math.dist(best.position_m, position_m) <= 1.0 \
+        else None
 
 
 def _all_speakers_in_view(sim, t_s: float) -> bool:
@@ -179,6 +199,7 @@ def _condition(rt60: float, snr: float, runs: list[dict]) -> dict:
             "latencies_s": lat, "never_reached": sum(1 for x in lat if math.isinf(x)),
             "turns_away_over_0.3s": sum(1 for a in away if a > GOALS["away_s"]),
             "longest_away_s": max(away, default=0.0),
+            "credit_accuracy": float(np.nanmean([r["credit_accuracy"] for r in runs])),
             "hypotheses": sum(r["hypotheses"] for r in runs),
             "wrong_hypotheses": sum(r["wrong_hypotheses"] for r in runs),
             "id_switches": sum(r["id_switches"] for r in runs), "runs": runs}
@@ -196,12 +217,13 @@ def lines(result: dict) -> list[str]:
     """The benchmark as a table, one row per room."""
     out = [f"scenes: {', '.join(result['scenes'])}; recorded voice: {result['recorded_voice']}",
            f"{'RT60 s':>6} {'SNR dB':>6} {'on speaker':>10} {'onset->gaze':>11} "
-           f"{'away>0.3s':>9} {'longest':>7} {'unseen (wrong)':>14} {'id sw':>5}"]
+           f"{'away>0.3s':>9} {'longest':>7} {'who talks':>9} {'unseen (wrong)':>14} "
+           f"{'id sw':>5}"]
     for r in result["conditions"]:
         out.append(f"{r['rt60_s']:6.1f} {r['snr_db']:6.0f} {r['share']:10.3f} "
                    f"{r['latency_median_s']:9.2f} s {r['turns_away_over_0.3s']:9d} "
-                   f"{r['longest_away_s']:5.2f} s {r['hypotheses']:8d} ({r['wrong_hypotheses']})"
-                   f"{r['id_switches']:8d}")
+                   f"{r['longest_away_s']:5.2f} s {r['credit_accuracy']:9.3f} "
+                   f"{r['hypotheses']:9d} ({r['wrong_hypotheses']}){r['id_switches']:9d}")
     o, g = result["overall"], result["goals"]
     out.append(f"goal: on speaker >= {g['share']:g}, onset->gaze median <= {g['latency_s']:g} s,"
                f" no turn away > {g['away_s']:g} s; met in {o['conditions_meeting_goal']} of "

@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from app.errors import UserError
 from config import RobotConfig
 from gaze.chain import chain_params
 from gaze.experiments import compare_experiment
@@ -21,7 +22,7 @@ GOALS = {"step_us_p99": 30.0, "compare_sweep_s": 2.0}
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="performance benchmarks")
     p.add_argument("name", choices=("gaze", "loop", "decoder", "detect", "doa", "belief",
-                                    "replay", "latency", "mouth"),
+                                    "replay", "latency", "mouth", "av"),
                    help="what to measure")
     p.add_argument("--steps", type=int, default=20000, help="gaze: controller steps to time")
     p.add_argument("--cycles", type=int, default=5000, help="loop: cycles to run")
@@ -37,7 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=40, help="doa: simulated rooms")
     p.add_argument("--log-seconds", dest="seconds_log", type=float, default=60.0,
                    help="replay: seconds of the bundled world to record and replay")
-    p.add_argument("--seed", type=int, default=0, help="doa: seed of the simulated rooms")
+    p.add_argument("--seed", type=int, default=0, help="doa, av: seed of the simulated rooms")
+    p.add_argument("--quick", action="store_true",
+                   help="av: one scene in two rooms instead of every scene in nine")
+    p.add_argument("--scene", action="append", metavar="NAME",
+                   help="av: only this scene (repeatable)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(run=run)
     return p
@@ -125,6 +130,16 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         from app.bench_belief import lines as belief_lines
 
         return _print(args, bench_belief(cfg), belief_lines)
+    if args.name == "av":
+        from app.bench_av import SCENES, bench_av
+        from app.bench_av import lines as av_lines
+
+        unknown = [s for s in args.scene or () if s not in SCENES]
+        if unknown:
+            raise UserError(f"bench av --scene {unknown[0]!r}: no such scene (have: "
+                            + ", ".join(SCENES) + ")")
+        result = bench_av(cfg, args.seed, args.quick, tuple(args.scene or ()) or None)
+        return _print(args, result, av_lines)
     if args.name == "doa":
         from app.bench_doa import bench_doa
         from app.bench_doa import lines as doa_lines

@@ -14,6 +14,7 @@ position is the centre of the face, so ``z`` is the face height.
 from __future__ import annotations
 
 import bisect
+import importlib.util
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -71,6 +72,9 @@ class PersonSpec:
         for i, c in enumerate(self.skin):
             if not 0 <= c <= 255:
                 raise ConfigError(join(join(path, "skin"), i), "must lie within 0..255")
+        if self.face != "drawn" and importlib.util.find_spec("skimage") is None:
+            raise ConfigError(join(path, "face"), f"{self.face!r} is a photograph scikit-image "
+                              "ships: pip install scikit-image")
         if self.voice not in BUILT_IN and not Path(self.voice).is_file():
             raise ConfigError(join(path, "voice"), f"must be one of {', '.join(BUILT_IN)} or "
                               f"a WAV file (no file {self.voice!r})")
