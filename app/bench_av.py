@@ -140,7 +140,7 @@ def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int) -> dict:
 
     sim = Simulation(cfg, world, seed, on_frames=on_frames)
     sim.run()
-    turns = speech_turns(spec, spec.duration_s, repeat=False)
+    turns = speech_turns(spec, spec.duration_s, repeat=False, audio=sim.audio)
     sa = speaker_attention(sim.log.focus, turns, spec.duration_s)
     return {"scene": spec.name, "share": sa.share, "speech_s": sa.speech_s,
             "latencies_s": list(sa.latencies_s), "away_s": list(sa.away_s),

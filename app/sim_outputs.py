@@ -176,15 +176,20 @@ def plot_joints(path: Path, joints: Sequence[tuple[float, dict[str, float]]]) ->
     return save_figure(fig, path)
 
 
-def speech_turns(spec, end_s: float, repeat: bool) -> list[tuple[str, float, float]]:
+def speech_turns(spec, end_s: float, repeat: bool, audio=None) -> list[tuple[str, float, float]]:
     """The world's speech turns (who, start_s, end_s) up to ``end_s``, the scenario played
-    again every ``duration_s`` when it repeats."""
+    again every ``duration_s`` when it repeats; with the world's ``audio``
+    (``app.world_audio.WorldAudio``) each turn runs from the voice's first sound to its last
+    (``app.voices.sounding``), not from the interval's start."""
+    from app.voices import sounding
+
     turns = []
     periods = math.ceil(end_s / spec.duration_s) if repeat else 1
-    for k in range(max(periods, 1)):
-        offset = k * spec.duration_s
-        turns += [(p.name, offset + a, offset + b) for p in spec.people for a, b in p.speaking
-                  if offset + a < end_s]
+    for i, p in enumerate(spec.people):
+        spoken = p.speaking if audio is None else sounding(audio.voice(i), p.speaking, audio.fs)
+        for k in range(max(periods, 1)):
+            offset = k * spec.duration_s
+            turns += [(p.name, offset + a, offset + b) for a, b in spoken if offset + a < end_s]
     return sorted(turns, key=lambda turn: turn[1])
 
 

@@ -160,7 +160,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         print(f"simulate: stopped by {stopped_by[0].name} after {duration:g} s; "
               + stats.line(), file=sys.stderr, flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
-                   speech_turns(spec, duration, world.repeat))
+                   speech_turns(spec, duration, world.repeat, sim.audio))
     files = [write_json(out / "summary.json", data)]
     exhibits = world.exhibits(cfg.exhibits)
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,

@@ -131,3 +131,24 @@ def dry_voice(voice: str, seed: int, intervals, duration_s: float, fs: int) -> n
     level = _active_level(np.concatenate(utterances), fs)
     scale = SPEECH_RMS / level if level > 0 else 1.0
     return _lay(tuple(u * scale for u in utterances), intervals, duration_s, fs)
+
+
+def sounding(voice_1m: np.ndarray, intervals, fs: int, floor_db: float = 30.0,
+             frame_s: float = 0.01) -> list[tuple[float, float]]:
+    """Each speaking interval trimmed to where the voice is heard: from its first to its
+    last 10 ms frame within ``floor_db`` of the voice's active level (a voice may begin an
+    interval in a pause between phrases); intervals it is silent in are left out."""
+    hop = max(1, int(frame_s * fs))
+    level = _active_level(voice_1m, fs)
+    out = []
+    for start, end in intervals:
+        a, b = int(round(start * fs)), min(voice_1m.size, int(round(end * fs)))
+        n = (b - a) // hop
+        if n <= 0:
+            continue
+        power = (voice_1m[a:a + n * hop].reshape(n, hop) ** 2).mean(axis=1)
+        loud = np.flatnonzero(power > level * level * 10.0 ** (-floor_db / 10.0))
+        if loud.size:
+            first, last = float(loud[0] * hop / fs), float((loud[-1] + 1) * hop / fs)
+            out.append((start + first, start + last))
+    return out

@@ -199,7 +199,9 @@ class DoaTracker:
     that block; only voiced blocks are accumulated (pass True to use every block). The audio is
     analysed in frames of ``frame_s`` every ``hop_s``, whatever the block length, so onsets are
     timed to a few milliseconds. ``reset`` forgets everything (e.g. after the head turned
-    fast); ``memory_s`` is how long accumulated evidence lasts. The cone angle is corrected
+    fast); ``memory_s`` is how long accumulated evidence lasts, and a voice that follows
+    ``silence_reset_s`` of silence starts afresh, for it may be another speaker's (inf: never).
+    The cone angle is corrected
     for the echoes' pull toward broadside (``correct_broadside``; False keeps the raw asin(c tau /
     d)) and its sigma comes from ``perception.doa_sigma``, times ``sigma_scale`` (1: as fitted
     on simulated rooms; larger where real rooms prove worse).
@@ -210,7 +212,7 @@ class DoaTracker:
                  beta: float = 1.0, band_hz: tuple[float, float] = (200.0, 7800.0),
                  onset_power: float = 3.0, coherence_power: float = 3.0,
                  speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
-                 sigma_scale: float = 1.0) -> None:
+                 sigma_scale: float = 1.0, silence_reset_s: float = 0.25) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
         self.spacing_m = spacing_m
@@ -227,6 +229,7 @@ class DoaTracker:
         self.onset_power = onset_power
         self.coherence_power = coherence_power
         self.correct_broadside = correct_broadside
+        self.silence_reset_s = silence_reset_s
         self.sigma_scale = sigma_scale
         top = min(band_hz[1], 0.49 * self.fs)
         self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
@@ -244,6 +247,12 @@ class DoaTracker:
         self._pending = 0
         self._reverb = np.zeros(k)
         self._noise: np.ndarray | None = None
+        self._forget_evidence()
+
+    def _forget_evidence(self) -> None:
+        """Forget the accumulated cross-spectrum and its statistics (not the noise floor nor
+        the reverberant tail, which describe the room)."""
+        k = self.search.bins.size
         self._acc = np.zeros(k, dtype=complex)
         self._acc_abs = 0.0
         self._acc_n = 0.0
@@ -289,6 +298,8 @@ class DoaTracker:
 
     def step(self, samples: np.ndarray, voiced: bool = True) -> DoaEstimate:
         """The direction after this block."""
+        if voiced and self._quiet_s >= self.silence_reset_s:
+            self._forget_evidence()  # a voice after a silence: maybe another speaker
         frames = self._frames(samples)
         if frames.shape[0]:
             spec = np.fft.rfft(frames * self.window[None, :, None], self.nfft, axis=1)

@@ -191,6 +191,26 @@ def test_tracker_ignores_unvoiced_blocks_and_ages_its_confidence() -> None:
         tracker.step(np.zeros(BLOCK))
 
 
+def test_a_voice_after_a_silence_is_heard_afresh() -> None:
+    """One talker at +3 samples for a second, 0.3 s of silence, another at -4: the tracker
+    finds the second on its first block, from its own frames alone; one that never forgets
+    over a silence still carries the first talker's evidence."""
+    rng = np.random.default_rng(5)
+    first = np.stack(_delayed_pair(rng.standard_normal(2 * FS), 3.0), axis=1)
+    second = np.stack(_delayed_pair(rng.standard_normal(2 * FS), -4.0), axis=1)
+    found = {}
+    for reset_s in (0.25, math.inf):
+        tracker = DoaTracker(SPACING, FS, silence_reset_s=reset_s)
+        for i in range(0, FS, BLOCK):
+            tracker.step(first[i:i + BLOCK], voiced=True)
+        for _ in range(15):  # 0.3 s of silence
+            tracker.step(np.zeros((BLOCK, 2)), voiced=False)
+        found[reset_s] = tracker.step(second[:BLOCK], voiced=True)
+    assert found[0.25].tau_s * FS == pytest.approx(-4.0, abs=0.2)
+    assert found[0.25].evidence <= BLOCK / (0.008 * FS) + 1  # this block's frames alone
+    assert found[math.inf].evidence > 3 * found[0.25].evidence
+
+
 # --- the cone angle in the global frame --------------------------------------------------------
 
 def test_axis_turn_is_the_head_turn_between_two_poses(cfg: RobotConfig) -> None:

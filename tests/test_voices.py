@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.io import wavfile
 
-from app.voices import SPEECH_RMS, VOICE_GAIN_AT_1M, _active_level, dry_voice
+from app.voices import SPEECH_RMS, VOICE_GAIN_AT_1M, _active_level, dry_voice, sounding
 from app.world import load_world
 from config import ConfigError
 from perception.signals import speech_like
@@ -62,3 +62,10 @@ def test_world_file_names_a_voice_that_is_not_there(tmp_path) -> None:
     with pytest.raises(ConfigError) as err:
         load_world(world)
     assert "people[0].voice" in err.value.line() and "/no/such.wav" in err.value.line()
+
+
+def test_turns_run_from_the_voice_s_first_sound_to_its_last() -> None:
+    x = np.zeros(5 * FS)
+    x[int(0.9 * FS): int(1.7 * FS)] = 0.05 * np.sin(np.arange(int(0.8 * FS)))  # in (0.5, 2.0)
+    (turn,) = sounding(x, INTERVALS, FS)  # the second interval is silent: left out
+    assert turn == pytest.approx((0.9, 1.7), abs=0.011)
