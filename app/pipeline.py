@@ -60,6 +60,8 @@ class Pipeline:
         self.doa = DoaTracker(mic.spacing_m, mic.sample_rate_hz)
         self.decision: Decision | None = None
         self.new_person = False  # a track was confirmed since the last decision
+        self._onsets = 0  # runs of speech the belief has started
+        self._floor_due_s = math.inf  # a new speaker may take the floor from then on
 
     def joints(self, stamp_s: float, angles: GazeAngles) -> None:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
@@ -101,12 +103,24 @@ class Pipeline:
             self.belief.update_sound(sound_measurement(
                 self.cfg, block.centre_s, est.cone_angle_rad, math.hypot(est.sigma_rad, turn),
                 est.confidence, True, angles))
+            onsets = self.belief.counts["voice_onsets"]
+            if onsets > self._onsets:  # someone began to speak: the floor may change soon
+                self._onsets = onsets
+                self._floor_due_s = min(self._floor_due_s, block.centre_s + block.duration_s
+                                        + self.cfg.attention.arbiter.speaker_confirm_s)
         return vad.voiced
+
+    def urgent(self, t_s: float) -> bool:
+        """Whether to decide now rather than at the next period: someone new was confirmed,
+        or a new speaker's speech has lasted long enough to take the floor."""
+        return self.new_person or t_s >= self._floor_due_s
 
     def decide(self, t_s: float) -> Decision:
         """The arbiter's decision for ``t_s``."""
         self.decision = self.arbiter.step(t_s, self.belief.persons(t_s))
         self.new_person = False
+        if t_s >= self._floor_due_s:
+            self._floor_due_s = math.inf
         self.counts.decisions += 1
         return self.decision
 

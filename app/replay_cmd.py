@@ -156,7 +156,7 @@ def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone
             if len(pending) == len(cameras):  # a frame from every camera: one batch
                 frames = [f for f, _ in pending.values()]
                 results = pipe.frames(stamp, frames, [d for _, d in pending.values()])
-                if pipe.new_person:
+                if pipe.urgent(stamp):
                     pipe.decide(stamp)
                 pending.clear()
                 if video:
@@ -267,7 +267,7 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
             return
         stamp = batch[0].stamp_s
         results = pipe.frames(stamp, list(batch), list(found))
-        if pipe.new_person:  # as live: someone new is decided on at once
+        if pipe.urgent(stamp):  # as live: someone new, a new speaker, at once
             pipe.decide(stamp)
         if video:
             if writer is None:

@@ -162,7 +162,7 @@ def perceive(pipe: Pipeline, drive: AttentionDrive | None, cameras: dict[str, Fr
                 for f in frames:
                     log.image(f.camera, f.stamp_s, f.image)
         now = clock.now()
-        if now >= next_decision or pipe.new_person:  # someone new: at once
+        if now >= next_decision or pipe.urgent(now):  # someone new, a new speaker
             decision = pipe.decide(now)
             if drive is not None:
                 drive.set_decision(decision)

@@ -100,7 +100,7 @@ class Simulation:
             self._audio_t += self.audio_block_s
         if state.cycle % self.camera_every == 0:  # ... before the frames taken now
             self._cameras(t, angles, people)
-        if state.cycle % self.decide_every == 0 or self.pipeline.new_person:
+        if state.cycle % self.decide_every == 0 or self.pipeline.urgent(t):
             decision = self.pipeline.decide(t)
             self.drive.set_decision(decision)
             if decision.utterance is not None:

@@ -140,7 +140,7 @@ class Belief:
             ("face_batches", "faces", "sounds", "unvoiced", "stale", "rejected",
              "refused_updates", "range_outliers", "duplicates", "created", "confirmed", "lost",
              "found_again", "reacquired", "deleted", "unseen_speakers", "takeovers",
-             "flipped", "merged"), 0)
+             "flipped", "merged", "voice_onsets"), 0)
         self.t_s = -math.inf  # the time the belief has been brought to
         self._tracks: list[Track] = []
         self._next_id = 1
@@ -413,6 +413,7 @@ class Belief:
         """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet)."""
         if m.stamp_s > tr.speaking_until_s:
             tr.voice_onset_s = m.stamp_s
+            self.counts["voice_onsets"] += 1
         tr.last_voice_s = m.stamp_s
         tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
         tr.mic = (tuple(m.origin_m), tuple(m.axis_m))

@@ -43,6 +43,13 @@ from perception.doa_sigma import broadside_correction, cone_sigma_rad
 SPEED_OF_SOUND_M_S = 343.0
 _EPS = 1e-20
 _NOISE_BIAS = 4.0  # per-bin power minima lie about 6 dB below the noise's mean power
+# A change of talker: this many coherent frames (32 ms, one every 8 ms) in a row peak this far
+# from the reported delay (3 samples at 16 kHz: about 27 deg near broadside, 14 cm pair)
+# and this close to each other
+CHANGE_FRAMES = 6
+CHANGE_LAG_SAMPLES = 3.0
+CHANGE_AGREE_SAMPLES = 1.0
+CHANGE_COHERENCE = 0.3
 
 
 def cone_angle_rad(tau_s: float, spacing_m: float,
@@ -200,7 +207,8 @@ class DoaTracker:
     analysed in frames of ``frame_s`` every ``hop_s``, whatever the block length, so onsets are
     timed to a few milliseconds. ``reset`` forgets everything (e.g. after the head turned
     fast); ``memory_s`` is how long accumulated evidence lasts, and a voice that follows
-    ``silence_reset_s`` of silence starts afresh, for it may be another speaker's (inf: never).
+    ``silence_reset_s`` of silence starts afresh, for it may be another speaker's (inf: never),
+    as does one whose frames agree on another delay for ``change_frames`` (0: never).
     The cone angle is corrected
     for the echoes' pull toward broadside (``correct_broadside``; False keeps the raw asin(c tau /
     d)) and its sigma comes from ``perception.doa_sigma``, times ``sigma_scale`` (1: as fitted
@@ -212,7 +220,8 @@ class DoaTracker:
                  beta: float = 1.0, band_hz: tuple[float, float] = (200.0, 7800.0),
                  onset_power: float = 3.0, coherence_power: float = 3.0,
                  speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
-                 sigma_scale: float = 1.0, silence_reset_s: float = 0.25) -> None:
+                 sigma_scale: float = 1.0, silence_reset_s: float = 0.25,
+                 change_frames: int = CHANGE_FRAMES) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
         self.spacing_m = spacing_m
@@ -230,6 +239,7 @@ class DoaTracker:
         self.coherence_power = coherence_power
         self.correct_broadside = correct_broadside
         self.silence_reset_s = silence_reset_s
+        self.change_frames = change_frames
         self.sigma_scale = sigma_scale
         top = min(band_hz[1], 0.49 * self.fs)
         self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
@@ -253,6 +263,8 @@ class DoaTracker:
         """Forget the accumulated cross-spectrum and its statistics (not the noise floor nor
         the reverberant tail, which describe the room)."""
         k = self.search.bins.size
+        self._tau: float | None = None  # the delay last reported
+        self._run: list[float] = []  # lags of the coherent frames in a row that disagree
         self._acc = np.zeros(k, dtype=complex)
         self._acc_abs = 0.0
         self._acc_n = 0.0
@@ -263,6 +275,26 @@ class DoaTracker:
         self._lag_m2 = 0.0
         self._lag_w2 = 0.0
         self._quiet_s = 0.0
+
+    def _changed(self, lags_s: np.ndarray, coherence: np.ndarray) -> bool:
+        """Whether the talker changed: ``change_frames`` coherent frames in a row peak more
+        than ``CHANGE_LAG_SAMPLES`` from the reported delay, and within
+        ``CHANGE_AGREE_SAMPLES`` of each other (one new source, not echoes at random)."""
+        if self._tau is None or self.change_frames <= 0:
+            return False
+        far = CHANGE_LAG_SAMPLES / self.fs
+        for lag, coh in zip(lags_s.tolist(), coherence.tolist()):
+            if coh < CHANGE_COHERENCE:
+                continue
+            if abs(lag - self._tau) > far:
+                self._run.append(lag)
+            else:
+                self._run.clear()
+        if len(self._run) >= self.change_frames:
+            recent = self._run[-self.change_frames:]
+            self._run.clear()
+            return (max(recent) - min(recent)) * self.fs <= CHANGE_AGREE_SAMPLES
+        return False
 
     def _direct_share(self, power: np.ndarray) -> np.ndarray:
         """Per frame and bin, the share of the power that is neither reverberant tail nor
@@ -329,6 +361,8 @@ class DoaTracker:
                 coherence = np.clip(peak / total, 0.0, 1.0)
                 if self.coherence_power > 0:
                     weighted = weighted * (coherence ** self.coherence_power)[:, None]
+                if self._changed(self.search.lags_s[best], coherence):
+                    self._forget_evidence()  # another talker: their own frames from now on
                 ages = self._forget ** np.arange(frames.shape[0] - 1, -1, -1)
                 self._acc += ages @ weighted
                 mass = np.abs(weighted).sum(axis=1)
@@ -346,6 +380,7 @@ class DoaTracker:
         if self._acc_abs <= 0.0:
             return DoaEstimate(0.0, 0.0, math.pi / 2, 0.0)
         tau, value, _ = self.search.peak(self._acc)
+        self._tau = tau
         # evidence ages: after a silence the last direction is reported with less confidence
         freshness = math.exp(-self._quiet_s / self.memory_s)
         confidence = max(0.0, min(1.0, value / self._acc_abs)) * freshness

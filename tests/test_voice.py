@@ -226,3 +226,36 @@ def test_voice_settings_come_from_the_config() -> None:
         t += BLOCK
         hear(b, (0.5, 2.2, 1.6), t)
     assert b.counts["unseen_speakers"] == 1
+
+
+def test_the_pipeline_decides_at_once_when_a_new_speaker_may_take_the_floor() -> None:
+    """A voice from the side (nobody seen): once its speech has lasted the arbiter's
+    ``speaker_confirm_s``, the pipeline asks for a decision before the next period, and
+    the decision goes to the voice."""
+    from app.pipeline import Pipeline
+    from app.world import PersonSpec, Room, World, WorldSpec
+    from app.world_audio import WorldAudio
+    from perception.microphone import AudioBlock
+    from perception.sound_bearing import microphone_frame
+
+    spec = WorldSpec("w", 3.0, seed=1, people=(
+        PersonSpec("a", ((0.0, 1.0, 1.8, 1.6),), speaking=((0.5, 3.0),), voice_seed=3),),
+        room=Room(rt60_s=0.0, ambient_noise_db=None))
+    audio = WorldAudio(World(spec), CFG, seed=1)
+    pipe = Pipeline(CFG)
+    origin, axis, _ = microphone_frame(CFG, LOOK_UP)
+    confirm = CFG.attention.arbiter.speaker_confirm_s
+    first_urgent = None
+    t = 0.0
+    while t < 3.0 and first_urgent is None:
+        pipe.joints(t, LOOK_UP)
+        block = audio.block(t, 320, (origin, axis))
+        pipe.audio(AudioBlock(t, block, 16000))
+        t += BLOCK
+        if pipe.urgent(t):
+            first_urgent = t
+    assert first_urgent is not None
+    onset = max(p.voice_onset_s for p in pipe.persons(t))
+    assert onset + confirm <= first_urgent <= onset + confirm + 3 * BLOCK
+    d = pipe.decide(first_urgent)
+    assert d.gaze.reason == "unseen speaker" and not pipe.urgent(first_urgent)
