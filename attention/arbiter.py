@@ -3,7 +3,7 @@ glances at the others, engagement modes, and exhibits explained now and then.
 
 The speaker comes first: while someone speaks, the gaze is on the person who has the floor
 (the visible speaker whose speech began last; an unseen voice only while no visible person
-speaks), switching at once when another begins to speak, and there are no glances. In the
+is heard), switching at once when another begins to speak, and there are no glances. In the
 pauses, each step (every ``arbiter.period_s``) every person gets an importance from weighted
 terms: speaking (strongest), proximity 1/(1 + distance), neglect (seconds since last attended,
 capped at 10), newly appeared (decaying over 2 s) and in view (seen within 0.5 s). The
@@ -29,6 +29,7 @@ from config.schema import Exhibit, RobotConfig
 NEW_PERSON_S = 2.0
 IN_VIEW_S = 0.5
 NEGLECT_CAP_S = 10.0
+VOICING_S = 0.3  # a speaker heard this recently is speaking now, not just in the hold after
 
 
 class PersonLike(Protocol):
@@ -154,13 +155,18 @@ class Arbiter:
             self.focus_log.append((t_s, track_id))
 
     def _floor(self, t_s: float, people: dict[int, PersonLike]) -> PersonLike | None:
-        """Who has the floor: among the speaking people (the visible ones if any speaks, an
-        unseen voice only if none does), the one whose speech began last, counted once it
-        has lasted ``speaker_confirm_s``; the focus keeps it unless another began later."""
+        """Who has the floor: among the speaking people (those heard within ``VOICING_S``
+        first: the visible ones if any, an unseen voice only if none), the one whose speech
+        began last, counted once it has lasted ``speaker_confirm_s``; the focus keeps it
+        unless another began later."""
         speakers = [q for q in people.values() if q.speaking]
-        pool = [q for q in speakers if not q.unseen_speaker] or speakers
-        if not pool:
+        if not speakers:
             return None
+        # heard just now; a person known to speak but with no times counts as heard now
+        voicing = [q for q in speakers
+                   if not math.isfinite(q.last_voice_s) or t_s - q.last_voice_s <= VOICING_S]
+        pool = ([q for q in voicing if not q.unseen_speaker] or voicing
+                or [q for q in speakers if not q.unseen_speaker] or speakers)
 
         def onset(q: PersonLike) -> float:
             established = q.last_voice_s - q.voice_onset_s >= self.p.speaker_confirm_s

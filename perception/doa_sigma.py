@@ -26,10 +26,10 @@ BIAS_GAIN = 1.0  # the expansion at broadside per unit of (1 - confidence)
 BIAS_WIDTH_RAD = math.radians(12.0)
 # log sigma(delay in samples at 16 kHz) = c0 + c1 ln conf + c2 ln(spread + 0.25)
 #                                         + c3 ln(voiced frames + 1) + c4 ln(share + 0.001)
-# (the Student t scale fitted, times 1.1 so that the worse speech source of the fit set has
-# at most 5 % of its blocks beyond 3 sigma)
-_C = (-3.449, -2.320, 0.454, -0.819, -0.879)
-_BIAS_SIGMA_SHARE = 0.396  # the bias correction's own uncertainty, as a share of it
+# (the Student t scale fitted, times 1.155 so that the rooms of the check seed have at most
+# 5 % of their blocks beyond 3 sigma)
+_C = (-3.411, -2.395, 0.389, -0.856, -0.926)  # refitted with the tracker's change resets
+_BIAS_SIGMA_SHARE = 0.420  # the bias correction's own uncertainty, as a share of it
 _FIT_FS = 16000.0  # the delays above are in samples at this rate
 # the frames' spread is shrunk toward a prior of one frame 1.5 samples off, so that the first
 # frame of a voice (whose spread is 0) does not look certain

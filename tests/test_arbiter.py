@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import pytest
 
-from attention.arbiter import Arbiter
+from attention.arbiter import VOICING_S, Arbiter
 from config import RobotConfig, load_config
 
 
@@ -216,3 +216,17 @@ def test_a_new_speaker_takes_the_gaze_at_once() -> None:
     first = next(t for t, d in steps if d.gaze.track_id == 2)
     assert first - 4.0 <= confirm + 0.08 + 1e-9  # within one arbiter period of confirmation
     assert all(d.gaze.track_id == 2 for t, d in steps if t > first)
+
+
+def test_an_unseen_voice_takes_the_floor_once_the_visible_speaker_has_stopped() -> None:
+    """A's turn ended 0.2 s ago (A is still 'speaking' in the belief's hold): an unseen voice
+    that begins now is heard, A is not, so the voice takes the gaze without waiting out the
+    hold."""
+    arb = arbiter(glance_after_s=100.0)
+    voice = Person(9, (0.5, 2.0, 1.6), status="tentative", first_seen_s=3.0, last_seen_s=-1.0,
+                   unseen_speaker=True)
+    run(arb, lambda t: [talking(A, 0.0, t), B], 0.0, 3.0)
+    ended = replace(talking(A, 0.0, 2.8), speaking=True)  # last heard at 2.8, held
+    steps = run(arb, lambda t: [ended, B, talking(voice, 3.0, t)], 3.0, 3.6)
+    first = next(t for t, d in steps if d.gaze.track_id == 9)
+    assert first - 2.8 <= VOICING_S + 0.08 + 1e-9  # one period after A is no longer heard
