@@ -100,6 +100,20 @@ def arctic_path() -> Path:
     return Path(example_audio_file())
 
 
+def _trimmed(x: np.ndarray, fs: int, floor_db: float = 20.0) -> np.ndarray:
+    """A recording without its lead-in and tail: from its first to its last 10 ms frame
+    within ``floor_db`` of its active level (a recording's room noise before the first
+    word is not speech)."""
+    hop = max(1, fs // 100)
+    n = x.size // hop
+    if n == 0:
+        return x
+    power = (x[: n * hop].reshape(n, hop) ** 2).mean(axis=1)
+    level = _active_level(x, fs)
+    loud = np.flatnonzero(power > level * level * 10.0 ** (-floor_db / 10.0))
+    return x[loud[0] * hop: (loud[-1] + 1) * hop] if loud.size else x
+
+
 def _lay(utterances: tuple[np.ndarray, ...], intervals, duration_s: float, fs: int,
          gap_s: float = 0.25) -> np.ndarray:
     """The utterances in turn (with ``gap_s`` between them) from the start of each interval,
@@ -127,7 +141,7 @@ def dry_voice(voice: str, seed: int, intervals, duration_s: float, fs: int) -> n
             "en-us+" + ESPEAK_VARIANTS[seed % len(ESPEAK_VARIANTS)], fs)
     else:
         path = arctic_path() if voice == "arctic" else Path(voice)
-        utterances = (_read_wav(path, fs),)
+        utterances = (_trimmed(_read_wav(path, fs), fs),)
     level = _active_level(np.concatenate(utterances), fs)
     scale = SPEECH_RMS / level if level > 0 else 1.0
     return _lay(tuple(u * scale for u in utterances), intervals, duration_s, fs)

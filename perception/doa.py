@@ -43,12 +43,13 @@ from perception.doa_sigma import broadside_correction, cone_sigma_rad
 SPEED_OF_SOUND_M_S = 343.0
 _EPS = 1e-20
 _NOISE_BIAS = 4.0  # per-bin power minima lie about 6 dB below the noise's mean power
-# A change of talker: this many coherent frames (32 ms, one every 8 ms) in a row peak this far
-# from the reported delay (3 samples at 16 kHz: about 27 deg near broadside, 14 cm pair)
-# and this close to each other
-CHANGE_FRAMES = 6
+# A change of talker: 8 coherent frames (32 ms, one every 8 ms) peak this far from the
+# reported delay (3 samples at 16 kHz: about 27 deg near broadside, 14 cm pair) with none in
+# between this close to it, and all but one of them this close to their median
+CHANGE_FRAMES = 8
 CHANGE_LAG_SAMPLES = 3.0
-CHANGE_AGREE_SAMPLES = 1.0
+CHANGE_KEEP_SAMPLES = 1.5
+CHANGE_AGREE_SAMPLES = 1.5
 CHANGE_COHERENCE = 0.3
 
 
@@ -264,7 +265,7 @@ class DoaTracker:
         the reverberant tail, which describe the room)."""
         k = self.search.bins.size
         self._tau: float | None = None  # the delay last reported
-        self._run: list[float] = []  # lags of the coherent frames in a row that disagree
+        self._run: list[float] = []  # lags of the coherent frames that disagree, in a row
         self._acc = np.zeros(k, dtype=complex)
         self._acc_abs = 0.0
         self._acc_n = 0.0
@@ -277,24 +278,30 @@ class DoaTracker:
         self._quiet_s = 0.0
 
     def _changed(self, lags_s: np.ndarray, coherence: np.ndarray) -> bool:
-        """Whether the talker changed: ``change_frames`` coherent frames in a row peak more
-        than ``CHANGE_LAG_SAMPLES`` from the reported delay, and within
-        ``CHANGE_AGREE_SAMPLES`` of each other (one new source, not echoes at random)."""
+        """Whether the talker changed: ``change_frames`` coherent frames peak more than
+        ``CHANGE_LAG_SAMPLES`` from the reported delay with none in between within
+        ``CHANGE_KEEP_SAMPLES`` of it, and all but one of them within
+        ``CHANGE_AGREE_SAMPLES`` of their median (one new source, not echoes at random)."""
         if self._tau is None or self.change_frames <= 0:
             return False
-        far = CHANGE_LAG_SAMPLES / self.fs
+        run = self._run
         for lag, coh in zip(lags_s.tolist(), coherence.tolist()):
             if coh < CHANGE_COHERENCE:
                 continue
-            if abs(lag - self._tau) > far:
-                self._run.append(lag)
-            else:
-                self._run.clear()
-        if len(self._run) >= self.change_frames:
-            recent = self._run[-self.change_frames:]
-            self._run.clear()
-            return (max(recent) - min(recent)) * self.fs <= CHANGE_AGREE_SAMPLES
-        return False
+            off = abs(lag - self._tau) * self.fs
+            if off > CHANGE_LAG_SAMPLES:
+                run.append(lag)
+            elif off <= CHANGE_KEEP_SAMPLES:
+                run.clear()
+        if len(run) < self.change_frames:
+            return False
+        recent = run[-self.change_frames:]
+        centre = float(np.median(recent))
+        agree = sum(1 for lag in recent if abs(lag - centre) * self.fs <= CHANGE_AGREE_SAMPLES)
+        if agree < self.change_frames - 1:
+            return False
+        run.clear()
+        return True
 
     def _direct_share(self, power: np.ndarray) -> np.ndarray:
         """Per frame and bin, the share of the power that is neither reverberant tail nor

@@ -69,3 +69,16 @@ def test_turns_run_from_the_voice_s_first_sound_to_its_last() -> None:
     x[int(0.9 * FS): int(1.7 * FS)] = 0.05 * np.sin(np.arange(int(0.8 * FS)))  # in (0.5, 2.0)
     (turn,) = sounding(x, INTERVALS, FS)  # the second interval is silent: left out
     assert turn == pytest.approx((0.9, 1.7), abs=0.011)
+
+
+def test_a_recording_s_lead_in_is_not_laid_into_the_interval(tmp_path) -> None:
+    """0.4 s of room noise 25 dB under the speech, then the speech: the interval starts with
+    the speech."""
+    rng = np.random.default_rng(1)
+    speech = 0.3 * np.sin(2 * np.pi * 200 * np.arange(FS) / FS)
+    lead = 0.3 / np.sqrt(2) * 10 ** (-25 / 20) * rng.standard_normal(int(0.4 * FS))
+    path = tmp_path / "take.wav"
+    wavfile.write(path, FS, (np.r_[lead, speech] * 32767).astype(np.int16))
+    x = dry_voice(str(path), 0, ((1.0, 2.5),), 3.0, FS)
+    first = x[int(1.0 * FS): int(1.01 * FS)]
+    assert np.sqrt(np.mean(first ** 2)) > 0.5 * SPEECH_RMS  # speech from the first 10 ms
