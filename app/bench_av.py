@@ -79,12 +79,14 @@ def turns_for(people: int, rng: np.random.Generator, count: int = 7, lead_s: flo
     return out
 
 
-def scene_world(name: str, rt60_s: float, snr_db: float, seed: int, recorded: str) -> WorldSpec:
-    """The world of scene ``name`` in a room of ``rt60_s`` with noise ``snr_db`` under speech
-    at 2 m; ``recorded``: the voice standing for 'recorded' (a real recording, or espeak)."""
+def scene_world(name: str, rt60_s: float, snr_db: float, seed: int, recorded: str,
+                turns: int = 7) -> WorldSpec:
+    """The world of scene ``name`` (``turns`` turns) in a room of ``rt60_s`` with noise
+    ``snr_db`` under speech at 2 m; ``recorded``: the voice standing for 'recorded' (a real
+    recording, or espeak)."""
     seats = SCENES[name]
     rng = np.random.default_rng(seed)
-    turns = turns_for(len(seats), rng)
+    turns = turns_for(len(seats), rng, turns)
     people = []
     for i, seat in enumerate(seats):
         x = seat.distance_m * math.cos(seat.azimuth_rad)
