@@ -29,6 +29,7 @@ from perception.sound_bearing import (
     sound_measurement,
 )
 from perception.vad import VoiceActivityDetector
+from tests.pra_rooms import pra_room
 
 FS = 16000
 SPACING = 0.14
@@ -107,26 +108,7 @@ def test_cone_angle_formula_and_clipping() -> None:
 def _room(rt60_s: float, snr_db: float, azimuth_deg: float, seed: int = 0,
           distance_m: float = 1.5) -> np.ndarray:
     """Speech in a 6 x 5 x 3 m shoebox, source and microphones at 1.2 m height."""
-    pra = pytest.importorskip("pyroomacoustics")
-    rng = np.random.default_rng(seed)
-    dim = [6.0, 5.0, 3.0]
-    centre = np.array([2.0, 2.5, 1.2])
-    az = math.radians(azimuth_deg)
-    source = centre + distance_m * np.array([math.cos(az), math.sin(az), 0.0])
-    if rt60_s > 0:
-        absorption, order = pra.inverse_sabine(rt60_s, dim)
-        room = pra.ShoeBox(dim, fs=FS, materials=pra.Material(absorption), max_order=order)
-    else:
-        room = pra.ShoeBox(dim, fs=FS, max_order=0)
-    signal, mask = speech_like(2.0, FS, rng)
-    room.add_source(source, signal=signal)
-    room.add_microphone_array(np.array([[centre[0]] * 2,
-                                        [centre[1] + SPACING / 2, centre[1] - SPACING / 2],
-                                        [centre[2]] * 2]))
-    room.simulate()
-    x = room.mic_array.signals.T[: signal.size]
-    power = np.mean(x[mask] ** 2)
-    return x + rng.standard_normal(x.shape) * math.sqrt(power / 10 ** (snr_db / 10))
+    return pra_room(rt60_s, snr_db, azimuth_deg, seed, distance_m)
 
 
 def _track(x: np.ndarray, block: int = BLOCK) -> tuple[np.ndarray, list[DoaEstimate]]:
