@@ -394,6 +394,9 @@ class Belief:
         elif credit.gated:
             self._cone_update(tr, m)
         self._credit(tr, m)
+        for other in credit.also:  # a second talker the voice's direction does not show
+            if other in self._tracks:
+                self._credit(other, m, cone=False)
 
     def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
         """Update a track with the block's cone angle; a hypothesis keeps its assumed range
@@ -409,15 +412,17 @@ class Belief:
                 tr.reflect(m.origin_m, m.axis_m)
         tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
 
-    def _credit(self, tr: Track, m: SoundMeasurement) -> None:
-        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet)."""
+    def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
+        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
+        ``cone``: the block's direction is this track's."""
         if m.stamp_s > tr.speaking_until_s:
             tr.voice_onset_s = m.stamp_s
             self.counts["voice_onsets"] += 1
         tr.last_voice_s = m.stamp_s
         tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
-        tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
-        tr.voice_cones.append(m.cone_angle_rad)
+        if cone:
+            tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
+            tr.voice_cones.append(m.cone_angle_rad)
 
     def _merge_voice(self, hypothesis: Track, face: Track) -> None:
         """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's

@@ -44,6 +44,7 @@ MOUTH_EVEN = 0.45  # as likely talking as not
 MOUTH_SLOPE = 4.0  # log odds per unit of score: a talker (0.7) against a still face (0.3): x5
 MOUTH_CAP = 5.0  # the mouth alone never outweighs the voice more than this
 MOUTH_STILL = 0.35  # a fresh mouth score below this: the face is seen not talking
+MOUTH_TALKING = 0.65  # ... above this while a voice is heard: that face talks too
 _UNIFORM = 1.0 / math.pi  # density of a cone angle anywhere in [-pi/2, pi/2]
 
 
@@ -69,6 +70,7 @@ class Credit:
     gated: bool
     start_unseen: bool
     merges: tuple[tuple[Track, Track], ...]
+    also: tuple[Track, ...] = ()  # visible faces talking too, by their mouths
 
 
 def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
@@ -160,8 +162,12 @@ class VoiceAttribution:
         merges = tuple(
             (h, min(faces, key=lambda f: fits[f.id])) for h in tracks
             if h.unseen_speaker and faces and fits[h.id] <= s.gate)
+        also = tuple(tr for tr in tracks if tr is not credited and visible(tr, m.stamp_s)
+                     and tr.mouth_activity is not None
+                     and m.stamp_s - tr.mouth_stamp_s <= MOUTH_FRESH_S
+                     and tr.mouth_activity >= MOUTH_TALKING)
         return Credit(credited, credited is not None and fits[credited.id] <= s.gate, start,
-                      merges)
+                      merges, also)
 
     def adopt(self, new_id: int, share: float = 0.8) -> None:
         """A hypothesis started for the voice now takes ``share`` of ELSEWHERE's mass."""

@@ -259,3 +259,17 @@ def test_the_pipeline_decides_at_once_when_a_new_speaker_may_take_the_floor() ->
     assert onset + confirm <= first_urgent <= onset + confirm + 3 * BLOCK
     d = pipe.decide(first_urgent)
     assert d.gaze.reason == "unseen speaker" and not pipe.urgent(first_urgent)
+
+
+def test_a_face_seen_talking_is_speaking_too_while_another_voice_fills_the_direction() -> None:
+    """Anna talks (the direction is hers); ben's mouth is seen moving clearly: ben is
+    speaking too, from his first such block, without his cone; a still face is not."""
+    b, t = two_people()
+    anna = track_near(b, ANNA, t).track_id
+    ben = track_near(b, BEN, t).track_id
+    t = conversation(b, t, [(ANNA, 0.5)], mouths=lambda _t: {0: 0.7, 1: 0.3})
+    assert b.person(anna, t).speaking and not b.person(ben, t).speaking
+    t = conversation(b, t, [(ANNA, 0.3)], mouths=lambda _t: {0: 0.7, 1: 0.8})
+    assert b.person(anna, t).speaking and b.person(ben, t).speaking
+    assert b.person(ben, t).voice_onset_s > b.person(anna, t).voice_onset_s
+    assert b.counts["unseen_speakers"] == 0
