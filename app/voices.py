@@ -63,13 +63,17 @@ def _read_wav(path: Path, fs: int) -> np.ndarray:
     return x
 
 
+def _frame_powers(x: np.ndarray, hop: int) -> np.ndarray:
+    """Mean power of each whole frame of ``hop`` samples."""
+    n = x.size // max(hop, 1)
+    return (x[: n * hop].reshape(n, hop) ** 2).mean(axis=1) if n else np.empty(0)
+
+
 def _active_level(x: np.ndarray, fs: int) -> float:
     """RMS over the 20 ms frames within 30 dB of the loudest (the speech, not the pauses)."""
-    n = x.size // (fs // 50)
-    if n == 0:
+    power = _frame_powers(x, fs // 50)
+    if power.size == 0:
         return float(np.sqrt(np.mean(x * x))) if x.size else 0.0
-    frames = x[: n * (fs // 50)].reshape(n, -1)
-    power = (frames * frames).mean(axis=1)
     loud = power > power.max() * 1e-3
     return float(np.sqrt(power[loud].mean()))
 
@@ -105,10 +109,9 @@ def _trimmed(x: np.ndarray, fs: int, floor_db: float = 20.0) -> np.ndarray:
     within ``floor_db`` of its active level (a recording's room noise before the first
     word is not speech)."""
     hop = max(1, fs // 100)
-    n = x.size // hop
-    if n == 0:
+    power = _frame_powers(x, hop)
+    if power.size == 0:
         return x
-    power = (x[: n * hop].reshape(n, hop) ** 2).mean(axis=1)
     level = _active_level(x, fs)
     loud = np.flatnonzero(power > level * level * 10.0 ** (-floor_db / 10.0))
     return x[loud[0] * hop: (loud[-1] + 1) * hop] if loud.size else x
@@ -157,10 +160,9 @@ def sounding(voice_1m: np.ndarray, intervals, fs: int, floor_db: float = 30.0,
     out = []
     for start, end in intervals:
         a, b = int(round(start * fs)), min(voice_1m.size, int(round(end * fs)))
-        n = (b - a) // hop
-        if n <= 0:
+        power = _frame_powers(voice_1m[a:b], hop) if b > a else np.empty(0)
+        if power.size == 0:
             continue
-        power = (voice_1m[a:a + n * hop].reshape(n, hop) ** 2).mean(axis=1)
         loud = np.flatnonzero(power > level * level * 10.0 ** (-floor_db / 10.0))
         if loud.size:
             first, last = float(loud[0] * hop / fs), float((loud[-1] + 1) * hop / fs)

@@ -216,15 +216,13 @@ class Arbiter:
             return None
         if any(q.speaking for q in people.values()):  # glances only in pauses of speech
             if self.glance is not None:
-                self.glance = None
-                self.last_attended[self.focus] = t_s  # type: ignore[index]
+                self._end_glance(t_s)
             return None
         if self.glance is not None:
             who, until = self.glance
             if t_s < until and who in people:
                 return who
-            self.glance = None
-            self.last_attended[self.focus] = t_s  # type: ignore[index]
+            self._end_glance(t_s)
             return None
         if t_s - self.focus_since_s < self.p.min_dwell_s:
             return None
@@ -236,6 +234,11 @@ class Arbiter:
         who = min(waiting, key=lambda i: self.last_attended.get(i, people[i].first_seen_s))
         self.glance = (who, t_s + self.p.glance_s)
         return who
+
+    def _end_glance(self, t_s: float) -> None:
+        """The glance is over: the gaze is back on the focus, attended now."""
+        self.glance = None
+        self.last_attended[self.focus] = t_s  # type: ignore[index]
 
     def _update_explaining(self, t_s: float) -> Utterance | None:
         if self.explaining is not None and t_s >= self.explaining.until_s:

@@ -102,10 +102,23 @@ def visible(tr: Track, t_s: float) -> bool:
     return not tr.unseen_speaker and t_s - tr.last_seen_s <= VISIBLE_S
 
 
+def fresh_mouth(tr: Track, t_s: float) -> float | None:
+    """The track's mouth score if its face was seen within ``MOUTH_FRESH_S``, else None."""
+    if tr.mouth_activity is None or t_s - tr.mouth_stamp_s > MOUTH_FRESH_S:
+        return None
+    return tr.mouth_activity
+
+
 def mouth_still(tr: Track, t_s: float) -> bool:
     """The track's mouth was seen lately, and not moving: that face is not the talker."""
-    return (tr.mouth_activity is not None and t_s - tr.mouth_stamp_s <= MOUTH_FRESH_S
-            and tr.mouth_activity < MOUTH_STILL)
+    score = fresh_mouth(tr, t_s)
+    return score is not None and score < MOUTH_STILL
+
+
+def mouth_talking(tr: Track, t_s: float) -> bool:
+    """A visible face whose mouth was seen lately, clearly moving."""
+    score = fresh_mouth(tr, t_s)
+    return score is not None and score >= MOUTH_TALKING and visible(tr, t_s)
 
 
 class VoiceAttribution:
@@ -142,8 +155,9 @@ class VoiceAttribution:
             d2, var = cone_fit(tr, m)
             fits[tr.id] = d2
             lik = cone_likelihood(d2, var)
-            if tr.mouth_activity is not None and m.stamp_s - tr.mouth_stamp_s <= MOUTH_FRESH_S:
-                lik *= mouth_odds(tr.mouth_activity, s.mouth_weight)
+            score = fresh_mouth(tr, m.stamp_s)
+            if score is not None:
+                lik *= mouth_odds(score, s.mouth_weight)
             post[tr.id] = prior[tr.id] * lik**TEMPERING
         total = sum(post.values())
         self.posterior = {i: v / total for i, v in post.items()} if total > 0 else prior
@@ -162,10 +176,8 @@ class VoiceAttribution:
         merges = tuple(
             (h, min(faces, key=lambda f: fits[f.id])) for h in tracks
             if h.unseen_speaker and faces and fits[h.id] <= s.gate)
-        also = tuple(tr for tr in tracks if tr is not credited and visible(tr, m.stamp_s)
-                     and tr.mouth_activity is not None
-                     and m.stamp_s - tr.mouth_stamp_s <= MOUTH_FRESH_S
-                     and tr.mouth_activity >= MOUTH_TALKING)
+        also = tuple(tr for tr in tracks
+                     if tr is not credited and mouth_talking(tr, m.stamp_s))
         return Credit(credited, credited is not None and fits[credited.id] <= s.gate, start,
                       merges, also)
 
