@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite: install, lint with ruff, run pytest. Exits non-zero on any failure.
+# With arguments, they go to one pytest run as given (e.g. -m 'not slow', a file, -k NAME).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Debian packages the tests use: PortAudio for sounddevice, espeak-ng for spoken test audio.
@@ -16,4 +17,14 @@ if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
 fi
 bash scripts/setup-venv.sh
 .venv/bin/ruff check .
-.venv/bin/python -m pytest "$@"
+if [ "$#" -gt 0 ]; then
+  .venv/bin/python -m pytest "$@"  # a developer's own selection, as given
+else
+  # The tests that keep wall-clock time (devices, processes, signals) run alone, so no other
+  # test takes their CPU; then the rest run on every core (pytest-xdist), each file's tests in
+  # one worker so a module's fixture runs once.
+  rc=0
+  .venv/bin/python -m pytest -q -m realtime || rc=$?
+  .venv/bin/python -m pytest -q -m "not realtime" -n auto --dist loadfile || rc=$?
+  exit "$rc"
+fi

@@ -21,6 +21,8 @@ from hardware.link import LinkError
 from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 CFG = load_config()
 TABLE = ActuatorTable.from_config(CFG)
 PERIOD = CFG.control_period_s

@@ -13,6 +13,8 @@ import pytest
 from hardware.clock import MonotonicClock, VirtualClock
 from perception.camera import CameraError, FakeCamera, VideoCaptureSource, parse_device
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 
 def write_video(path: Path, frames: int = 40, fps: float = 25.0) -> Path:
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (160, 120))

@@ -45,6 +45,8 @@ from hardware.joints import ActuatorFlag, ActuatorTable, JointCommand, JointStat
 from hardware.link import LinkError
 from hardware.loop import ControlLoop, LoopState
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 sdk = pytest.importorskip("dynamixel_sdk")
 
 # seven body servos: the yaw and pitch chains' spine and neck, and the two hip yaws

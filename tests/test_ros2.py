@@ -25,6 +25,8 @@ from attention.records import Decision, GazeTarget, PointingTarget, Utterance  #
 from config import load_config  # noqa: E402
 from perception.measurements import SoundMeasurement  # noqa: E402
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

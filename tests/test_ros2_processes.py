@@ -23,7 +23,7 @@ from hardware.joints import ActuatorTable  # noqa: E402
 from tests.test_replay import media  # noqa: E402, F401 - the fixture
 from tests.test_ros2 import test_domain  # noqa: E402
 
-pytestmark = pytest.mark.slow  # end to end: skipped by `pytest -m 'not slow'`
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # end to end, in real time
 
 ROOT = Path(__file__).resolve().parents[1]
 

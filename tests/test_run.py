@@ -14,6 +14,8 @@ from hardware.emulators.board import BoardEmulator
 from hardware.joints import ActuatorTable
 from tests.test_replay import media  # noqa: F401 - the fixture
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("skimage")
 

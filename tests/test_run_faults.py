@@ -21,6 +21,8 @@ from hardware.joints import ActuatorTable
 from perception.microphone import write_wav
 from tests.test_replay import media  # noqa: F401 - the fixture
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 pytest.importorskip("skimage")
 
 DURATION_S = 5.0

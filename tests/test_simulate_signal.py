@@ -16,7 +16,7 @@ from app.logs.reader import LogReader
 from config import load_config
 from hardware.joints import ActuatorTable
 
-pytestmark = pytest.mark.slow  # end to end: skipped by `pytest -m 'not slow'`
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # end to end, in real time
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLD_S = 60.0  # far longer than the test lets it run: only the signal ends it
