@@ -10,7 +10,8 @@ stamp order. Outputs as ``simulate`` without the truth: the annotated video and
 ``summary.json`` (frames, detections, voiced blocks, tracks, attention per track, each
 track's mean position and time seen), and the timelines ``decisions.csv`` and ``tracks.csv``.
 A log's ``summary.json`` also has the ``smoothness`` of the gaze joints it recorded (every
-cycle's readings and commands; see docs/gaze.md).
+cycle's readings and commands; see docs/gaze.md). As fast as it goes by default; ``--realtime``
+or ``--rate X`` paces the material by its stamps (the default with ``--view``, to watch it).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.cli import ros2
+from app.cli import ros2, view
 from app.errors import UserError
 from app.report.outputs import out_dir, write_json
 from app.runtime.offline import replay, replay_log
@@ -49,7 +50,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (results)")
     p.add_argument("--no-video", action="store_true", help="skip the annotated video")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.add_argument("--realtime", action="store_true",
+                   help="replay at the speed the material was recorded (default with --view)")
+    p.add_argument("--rate", type=float, metavar="X",
+                   help="replay at X times the recorded speed (e.g. 0.5, 2)")
     ros2.add_arguments(p)
+    view.add_arguments(p)
     p.set_defaults(run=run)
     return p
 
@@ -70,15 +76,31 @@ def _bag_flags(args: argparse.Namespace) -> list[str]:
             if getattr(args, f"bag_{k}") is not None]
 
 
+def pacer(args: argparse.Namespace):
+    """The pace of the replay: None (as fast as it goes) unless ``--realtime``, ``--rate`` or
+    ``--view`` (at 1x) asks for one; a rate that is not positive is the user's error."""
+    from app.runtime.pacing import Pacer
+    from hardware.clock import MonotonicClock
+
+    rate = getattr(args, "rate", None)
+    if rate is not None and not rate > 0:
+        raise UserError(f"--rate must be positive, got {rate:g}")
+    if rate is None and (getattr(args, "realtime", False) or getattr(args, "view", False)):
+        rate = 1.0
+    return None if rate is None else Pacer(MonotonicClock(), rate)
+
+
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     cfg = ros2.configured(args, cfg)
+    args.pace = pacer(args)
+    shown = view.sinks(args, cfg)
     if not cfg.ros2.enabled:
-        return _run(args, cfg, [])
+        return _run(args, cfg, shown)
     from app.ros2.node import open_node, ros2_sink
 
     node = open_node(cfg)
     try:
-        return _run(args, cfg, [ros2_sink(cfg, node, live=False)])
+        return _run(args, cfg, [ros2_sink(cfg, node, live=False), *shown])
     finally:
         node.close()
 
@@ -112,7 +134,8 @@ def _run(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
             raise UserError(str(exc)) from None
         mic = _resampled(mic, cfg.microphones.sample_rate_hz)
     out = out_dir(args.out)
-    result = replay(cfg, cameras, mic, out, video=not args.no_video, sinks=sinks)
+    result = replay(cfg, cameras, mic, out, video=not args.no_video, sinks=sinks,
+                    pace=args.pace)
     files = [write_json(out / "summary.json", result)]
     if args.json:
         print(json.dumps(result, indent=2))
@@ -138,7 +161,8 @@ def _run_log(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
                         "robot log")
     reader = open_log(args.log)
     out = out_dir(args.out)
-    result = replay_log(cfg, reader, out, video=not args.no_video, sinks=sinks)
+    result = replay_log(cfg, reader, out, video=not args.no_video, sinks=sinks,
+                        pace=args.pace)
     write_json(out / "summary.json", result)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -167,7 +191,8 @@ def _run_bag(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
     bag = open_bag(args.log, cfg.microphones.sample_rate_hz, cameras, requested)
     out = out_dir(args.out)
     try:
-        result = replay_bag(cfg, bag, out, video=not args.no_video, sinks=sinks)
+        result = replay_bag(cfg, bag, out, video=not args.no_video, sinks=sinks,
+                            pace=args.pace)
     except BagError as exc:
         raise UserError(str(exc)) from None
     finally:

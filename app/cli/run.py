@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import cv2
 
-from app.cli import ros2
+from app.cli import ros2, view
 from app.runtime.agent import Agent
 from app.runtime.live import LiveRun, open_devices, say
 from app.runtime.sinks import QueuedSink, log_sink
@@ -40,6 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    "following decisions of robotinho perceive over ROS 2 (needs --ros2; "
                    "--record logs the joints)")
     ros2.add_arguments(p)
+    view.add_arguments(p)
     p.set_defaults(run=run, still=False)
     return p
 
@@ -92,7 +93,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     sinks: list[QueuedSink] = []
     try:
         if args.record:
-            sinks.append(log_sink(args.record, args.config, "monotonic", live=True))
+            sinks.append(log_sink(args.record, args.config, "monotonic", live=True, cfg=cfg))
+        sinks += view.sinks(args, cfg)
         if cfg.ros2.enabled:
             from app.ros2.node import ros2_sink
 

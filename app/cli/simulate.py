@@ -10,7 +10,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app.cli import ros2
+from app.cli import ros2, view
 from app.errors import UserError
 from app.report.outputs import out_dir, write_json
 from config import ConfigError, RobotConfig
@@ -28,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    "tracks and decisions to an MCAP log")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     ros2.add_arguments(p)
+    view.add_arguments(p)
     p.set_defaults(run=run)
     return p
 
@@ -124,7 +125,9 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
                           size_px=cfg.cameras[0].resolution_px)
         sinks.append(QueuedSink(video, "video", capacity=8))
     if args.record:
-        sinks.append(log_sink(args.record, args.config, "virtual"))
+        sinks.append(log_sink(args.record, args.config, "virtual", cfg=cfg,
+                              truth=world.people_at, exhibits=world.exhibits(cfg.exhibits)))
+    sinks += view.sinks(args, cfg, truth=world.people_at, exhibits=world.exhibits(cfg.exhibits))
     cfg = ros2.configured(args, cfg)
     node = None
     if cfg.ros2.enabled:

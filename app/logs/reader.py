@@ -207,7 +207,8 @@ class LogReader:
                 channel = staged.get(record.channel_id) or self.channels.get(record.channel_id)
                 if channel is None:
                     raise ValueError(f"message on unknown channel {record.channel_id}")
-                json.loads(record.data)  # CRCs guard the bytes; images decode on replay
+                if channel.message_encoding == "json":  # the view's protobuf: not replayed
+                    json.loads(record.data)  # CRCs guard the bytes; images decode on replay
                 messages.append(record)
         self.channels.update(staged)
         if messages:
@@ -250,6 +251,8 @@ class LogReader:
                     next_unit += 1
                 log_time, _, message = heapq.heappop(heap)
                 channel = self.channels[message.channel_id]
+                if channel.message_encoding != "json":
+                    continue
                 topic = channel.topic
                 schema = self.schemas.get(channel.schema_id)
                 try:

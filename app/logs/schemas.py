@@ -1,5 +1,5 @@
 """JSON schemas of the robot log's channels: Foxglove's well-known image and audio schemas,
-and the robot's own joints, tracks and decisions."""
+and the robot's own joints, tracks, decisions and voice activity."""
 
 from __future__ import annotations
 
@@ -37,4 +37,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "reason": {"type": "string"}, "position_m": _NUM3,
             "track_id": {"type": ["integer", "null"]}}},
         "pointing": {"type": ["string", "null"]}, "utterance": {"type": ["string", "null"]}}},
+    "robotinho.Voice": {"title": "robotinho.Voice", "type": "object", "properties": {
+        "stamp_s": {"type": "number"}, "voiced": {"type": "boolean"},
+        "sound": {"type": ["object", "null"], "properties": {
+            "stamp_s": {"type": "number"}, "azimuth_rad": {"type": "number"},
+            "cone_angle_rad": {"type": "number"}, "sigma_rad": {"type": "number"}}}}},
 }

@@ -2,7 +2,9 @@
 
 What: `LogWriter` records camera images (foxglove.CompressedImage, JPEG), stereo audio
 (foxglove.RawAudio, pcm-s16), joints, person tracks and attention decisions (JSON) plus the
-robot config (metadata record "robot_config"); `LogReader` replays them in log-time order.
+robot config (metadata record "robot_config"), and the live view's channels (image
+annotations and the 3-D scene in Foxglove's protobuf schemas, the voice as JSON: app.view);
+`LogReader` replays them in log-time order (the protobuf channels are for Foxglove only).
 Why: a recording must survive the robot being killed mid-run, so the writer closes small
 chunks and flushes each to the OS at once, and the reader scans record by record, checks every
 chunk's CRC and stops at the first damage instead of raising. Layout: docs/log_format.md.
@@ -134,22 +136,33 @@ class LogWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _channel(self, topic: str, schema_name: str) -> int:
+    def _channel(self, topic: str, schema_name: str, schema_encoding: str = "jsonschema",
+                 schema_data: bytes | None = None, message_encoding: str = "json") -> int:
         if topic not in self._channel_ids:
             if schema_name not in self._schema_ids:
-                data = json.dumps(SCHEMAS[schema_name]).encode()
+                data = schema_data if schema_data is not None else json.dumps(
+                    SCHEMAS[schema_name]).encode()
                 self._schema_ids[schema_name] = self._mcap.register_schema(
-                    schema_name, "jsonschema", data)
+                    schema_name, schema_encoding, data)
             self._channel_ids[topic] = self._mcap.register_channel(
-                topic, "json", self._schema_ids[schema_name])
+                topic, message_encoding, self._schema_ids[schema_name])
         return self._channel_ids[topic]
 
     def _write(self, topic: str, schema_name: str, stamp_s: float, message: dict) -> None:
+        data = json.dumps(message, default=_json_default, separators=(",", ":")).encode()
+        self._add(self._channel(topic, schema_name), stamp_s, data)
+
+    def write_view(self, spec: Any, msg: Any) -> None:
+        """Logs one message of the live view (an app.view.encoder ViewMessage) on its channel
+        (a ChannelSpec: protobuf or JSON, with its schema), as the view serves it."""
+        channel_id = self._channel(spec.topic, spec.schema_name, spec.schema_encoding,
+                                   spec.schema_data, spec.message_encoding)
+        self._add(channel_id, msg.stamp_s, msg.data)
+
+    def _add(self, channel_id: int, stamp_s: float, data: bytes) -> None:
         if self._closed:
             raise ValueError(f"log {self.path} is closed")
         log_time_ns = stamp_ns(stamp_s)
-        data = json.dumps(message, default=_json_default, separators=(",", ":")).encode()
-        channel_id = self._channel(topic, schema_name)
         written_bytes = self._file.tell()
         self._mcap.add_message(channel_id, log_time=log_time_ns, publish_time=log_time_ns,
                                data=data)

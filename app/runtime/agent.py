@@ -27,7 +27,15 @@ from app.logs.messages import (
 )
 from app.runtime.attention_drive import AttentionDrive
 from app.runtime.pipeline import Pipeline
-from app.runtime.sinks import DecisionRecord, FramesRecord, Sink, Sinks, SoundRecord
+from app.runtime.sinks import (
+    DecisionRecord,
+    FramesRecord,
+    PersonsRecord,
+    Sink,
+    Sinks,
+    SoundRecord,
+    VoiceRecord,
+)
 from attention.records import Decision, GazeTarget
 from config import RobotConfig
 from hardware.joints import ActuatorTable, JointCommand
@@ -168,6 +176,8 @@ class Agent:
         if self.sinks.wants(AudioMsg):
             self.sinks.put(AudioMsg(block.stamp_s, block.samples, block.sample_rate_hz))
         voiced = self.pipeline.audio(block)
+        if self.sinks.wants(VoiceRecord):
+            self.sinks.put(VoiceRecord(block.stamp_s, bool(voiced)))
         if voiced and self.pipeline.sound is not None and self.sinks.wants(SoundRecord):
             self.sinks.put(SoundRecord(self.pipeline.sound.stamp_s, self.pipeline.sound))
         return voiced
@@ -206,6 +216,8 @@ class Agent:
             self.sinks.put(DecisionRecord(t_s, decision))
         if self.sinks.wants(TracksMsg):
             self.sinks.put(tracks_msg(t_s, self.pipeline.persons(t_s)))
+        if self.sinks.wants(PersonsRecord):
+            self.sinks.put(PersonsRecord(t_s, tuple(self.pipeline.persons(t_s))))
         if decision.utterance is not None and self.speak is not None:
             self.speak(t_s, decision.utterance.text)
         return decision

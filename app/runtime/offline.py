@@ -2,7 +2,9 @@
 cameras, a stereo WAV, the head at neutral), a robot log (with the head pose it recorded) or
 a rosbag2 (its images, audio and joint states, read as a log: ``app.logs.bag_reader``),
 everything in stamp order, the faces found on a pool of detector threads ahead of the belief
-(the same result as one thread). Decisions fall on the arbiter's grid of the data's time."""
+(the same result as one thread). Decisions fall on the arbiter's grid of the data's time.
+A ``pace`` (app.runtime.pacing.Pacer) given to the feeds holds each item back to its stamp's
+time, for watching the replay in the live view."""
 
 from __future__ import annotations
 
@@ -52,8 +54,10 @@ def merged(cameras: dict[str, FakeCamera], mic: FakeMicrophone | None
 
 
 def feed_media(agent: Agent, cameras: dict[str, FakeCamera], mic: FakeMicrophone | None,
-                 workers: int = 2) -> tuple[float, float]:
-    """Feed media files to ``agent``; returns (start, end) of the material in seconds."""
+                 workers: int = 2, pace: Callable[[float], None] | None = None
+                 ) -> tuple[float, float]:
+    """Feed media files to ``agent`` (each item when ``pace`` lets it go, if given); returns
+    (start, end) of the material in seconds."""
     agent.pipeline.joints(0.0, GazeAngles())  # the head at neutral throughout
     end = 0.0
     pending: dict[str, tuple[Frame, list]] = {}
@@ -64,6 +68,8 @@ def feed_media(agent: Agent, cameras: dict[str, FakeCamera], mic: FakeMicrophone
 
         for (name, item), fut in ahead(merged(cameras, mic), submit, 40):
             stamp = item.stamp_s
+            if pace is not None:
+                pace(stamp)
             agent.step(stamp)
             if fut is None:
                 agent.audio(item)
@@ -105,9 +111,11 @@ def detected(reader, pool: DetectorPool, lookahead: int = 40
 
 
 def feed_log(agent: Agent, reader, workers: int = 2,
-             joints: Callable[[JointsMsg], None] | None = None) -> tuple[float, float]:
-    """Feed a robot log to ``agent`` in log-time order, with the head pose it recorded, and
-    each JointsMsg to ``joints``; returns (start, end) of the log in seconds (a live log's
+             joints: Callable[[JointsMsg], None] | None = None,
+             pace: Callable[[float], None] | None = None) -> tuple[float, float]:
+    """Feed a robot log to ``agent`` in log-time order (each message when ``pace`` lets it
+    go, if given), with the head pose it recorded, and each JointsMsg to ``joints``; returns
+    (start, end) of the log in seconds (a live log's
     clock starts anywhere)."""
     fs = agent.cfg.microphones.sample_rate_hz
     start: float | None = None
@@ -124,6 +132,8 @@ def feed_log(agent: Agent, reader, workers: int = 2,
 
     with single_threaded_opencv(), DetectorPool(agent.cfg, workers) as pool:
         for msg, dets in detected(reader, pool):
+            if pace is not None:
+                pace(msg.stamp_s)
             if start is None:
                 start = end = msg.stamp_s
             if batch and (msg.stamp_s != batch[0].stamp_s
@@ -138,7 +148,7 @@ def feed_log(agent: Agent, reader, workers: int = 2,
                     joints(msg.payload)
             elif msg.topic == "/audio":
                 agent.audio(AudioBlock(msg.stamp_s, msg.payload, fs))
-            elif msg.topic.startswith("/camera/"):
+            elif msg.topic.startswith("/camera/") and msg.topic.endswith("/image"):
                 name = msg.topic.split("/")[2]
                 batch.append(Frame(name, msg.stamp_s,
                                    agent.pipeline.counts.frames + len(batch), msg.payload))
@@ -148,7 +158,8 @@ def feed_log(agent: Agent, reader, workers: int = 2,
 
 
 def feed_bag(agent: Agent, path, topics: Mapping[str, str | None] | None = None,
-             workers: int = 2) -> tuple[float, float]:
+             workers: int = 2, pace: Callable[[float], None] | None = None
+             ) -> tuple[float, float]:
     """Feed a rosbag2 to ``agent`` as a log (``feed_log``), its topics chosen by ``topics``
     (a camera name, ``audio`` or ``joints`` -> a topic, ``none``, or None: found by type;
     ``BagReader.select``); returns (start, end) of the bag's stamps in seconds. ``path`` may
@@ -156,10 +167,10 @@ def feed_bag(agent: Agent, path, topics: Mapping[str, str | None] | None = None,
     from app.logs.bag_reader import BagReader
 
     if isinstance(path, BagReader):
-        return feed_log(agent, path, workers)
+        return feed_log(agent, path, workers, pace=pace)
     with BagReader(path, agent.cfg.microphones.sample_rate_hz) as bag:
         bag.select([c.name for c in agent.cfg.cameras], topics or {})
-        return feed_log(agent, bag, workers)
+        return feed_log(agent, bag, workers, pace=pace)
 
 
 def replay_summary(agent: Agent, start_s: float, end_s: float) -> dict:
@@ -183,15 +194,17 @@ def replay_summary(agent: Agent, start_s: float, end_s: float) -> dict:
 
 
 def replay(cfg: RobotConfig, cameras: dict[str, FakeCamera], mic: FakeMicrophone | None,
-           out: Path, video: bool = True, workers: int = 2, sinks: Sequence[Sink] = ()) -> dict:
+           out: Path, video: bool = True, workers: int = 2, sinks: Sequence[Sink] = (),
+           pace: Callable[[float], None] | None = None) -> dict:
     """The agent over media files, with the video and timelines in ``out`` (and ``sinks``
-    besides, e.g. ROS 2); the summary."""
+    besides, e.g. ROS 2, the live view), paced by ``pace`` if given; the summary."""
     return _replayed(cfg, out, video, list(cameras),
-                     lambda agent: feed_media(agent, cameras, mic, workers), sinks)
+                     lambda agent: feed_media(agent, cameras, mic, workers, pace), sinks)
 
 
 def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
-               workers: int = 2, sinks: Sequence[Sink] = ()) -> dict:
+               workers: int = 2, sinks: Sequence[Sink] = (),
+               pace: Callable[[float], None] | None = None) -> dict:
     """The agent over a robot log, with the video and timelines in ``out`` (and ``sinks``
     besides); the summary, with the ``smoothness`` of the joints the log recorded (every
     cycle's readings and commands: ``gaze.smoothness``)."""
@@ -201,17 +214,17 @@ def replay_log(cfg: RobotConfig, reader, out: Path, video: bool = True,
         meter.add(msg.stamp_s, msg.names, msg.positions_rad, msg.commands_rad)
 
     summary = _replayed(cfg, out, video, [c.name for c in cfg.cameras],
-                        lambda agent: feed_log(agent, reader, workers, joints), sinks)
+                        lambda agent: feed_log(agent, reader, workers, joints, pace), sinks)
     return {**summary, "smoothness": meter.result(), "damage": reader.damage}
 
 
 def replay_bag(cfg: RobotConfig, bag, out: Path, video: bool = True, workers: int = 2,
-               sinks: Sequence[Sink] = ()) -> dict:
+               sinks: Sequence[Sink] = (), pace: Callable[[float], None] | None = None) -> dict:
     """The agent over an open ``BagReader`` (topics selected), with the video and timelines
     in ``out`` (and ``sinks`` besides); the summary, with the topics read."""
     cameras = [c.name for c in cfg.cameras if c.name in bag.selected.cameras]
     summary = _replayed(cfg, out, video, cameras,
-                        lambda agent: feed_bag(agent, bag, workers=workers), sinks)
+                        lambda agent: feed_bag(agent, bag, workers=workers, pace=pace), sinks)
     return {**summary, "damage": bag.damage, "topics": bag.selected.as_dict()}
 
 

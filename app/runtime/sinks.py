@@ -57,7 +57,24 @@ class SoundRecord:
     measurement: Any
 
 
-Record = LogRecord | FramesRecord | DecisionRecord | SoundRecord
+@dataclass(frozen=True)
+class PersonsRecord:
+    """The belief's people at a decision in full (attention.belief.PersonEstimate, with their
+    covariance), for the live view's uncertainty ellipses; the log keeps TracksMsg."""
+
+    stamp_s: float
+    persons: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class VoiceRecord:
+    """Whether an audio block starting at ``stamp_s`` was voiced (the voice activity)."""
+
+    stamp_s: float
+    voiced: bool
+
+
+Record = LogRecord | FramesRecord | DecisionRecord | SoundRecord | PersonsRecord | VoiceRecord
 
 
 class Sink(Protocol):
@@ -161,15 +178,25 @@ class Sinks:
 
 class RecorderSink:
     """The MCAP log (app.logs.writer.LogWriter) as a sink: every log record, written in the
-    order it came."""
+    order it came; with ``view`` (an app.view.encoder.ViewEncoder) also the live view's
+    channels, so Foxglove shows a log as it shows the live view."""
 
-    takes = (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)
+    takes: tuple[type, ...] = (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)
 
-    def __init__(self, writer: Any) -> None:  # an app.logs.writer.LogWriter
+    def __init__(self, writer: Any, view: Any = None) -> None:  # an app.logs.writer.LogWriter
         self.writer = writer
+        self.view = view
+        if view is not None:
+            from app.view.encoder import TAKES
+
+            self.takes = tuple(dict.fromkeys(self.takes + TAKES))
 
     def put(self, record: Record) -> None:
-        self.writer.write(record)
+        if isinstance(record, (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)):
+            self.writer.write(record)
+        if self.view is not None:
+            for msg in self.view.messages(record):
+                self.writer.write_view(self.view.channels[msg.topic], msg)
 
     def close(self) -> None:
         self.writer.close()
@@ -227,10 +254,12 @@ class VideoSink:
 
 
 def log_sink(path: str, config_file: str | None, clock_name: str,
-             live: bool = False) -> QueuedSink:
+             live: bool = False, cfg: Any = None, truth: Any = None,
+             exhibits: Any = None) -> QueuedSink:
     """The MCAP log at ``path`` as a queued sink, holding the merged config of the run;
-    ``live``: drop (counting) rather than make the loop wait. A path that cannot be written
-    is the user's error, in one line."""
+    ``live``: drop (counting) rather than make the loop wait. With the robot's ``cfg``, the
+    live view's annotations, scene and voice go in too (``truth``, ``exhibits``: as for the
+    view). A path that cannot be written is the user's error, in one line."""
     from app.errors import UserError
     from app.logs.writer import LogWriter
     from config.loader import merged_text
@@ -239,4 +268,9 @@ def log_sink(path: str, config_file: str | None, clock_name: str,
         writer = LogWriter(path, merged_text(config_file), clock_name=clock_name)
     except OSError as exc:
         raise UserError(f"{path}: cannot write: {exc.strerror}") from None
-    return QueuedSink(RecorderSink(writer), "log", capacity=256, drop_when_full=live)
+    view = None
+    if cfg is not None:
+        from app.view.encoder import ViewEncoder
+
+        view = ViewEncoder(cfg, images=False, log_topics=False, truth=truth, exhibits=exhibits)
+    return QueuedSink(RecorderSink(writer, view), "log", capacity=256, drop_when_full=live)
