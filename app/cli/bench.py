@@ -31,6 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--record", action="store_true",
                    help="loop: run it again while a log of the joints and both cameras is "
                    "written beside it")
+    p.add_argument("--view", action="store_true",
+                   help="loop: run it again while the live view serves the joints and both "
+                   "cameras, without and with a viewer connected")
     p.add_argument("--chunks", type=int, default=100_000, help="decoder: chunks to feed")
     p.add_argument("--seconds", type=float, default=3.0,
                    help="detect: seconds per detector and camera; mouth: seconds per scene")
@@ -97,7 +100,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     if args.name == "loop":
         from app.bench.loop import bench_loop
 
-        result = bench_loop(cfg, max(10, args.cycles), args.load, args.record)
+        result = bench_loop(cfg, max(10, args.cycles), args.load, args.record, args.view)
         return _print(args, result, _loop_lines)
     if args.name == "decoder":
         from app.bench.decoder import bench_decoder
@@ -176,14 +179,23 @@ def _gaze_lines(result: dict) -> list[str]:
 def _loop_lines(r: dict) -> list[str]:
     lines = [f"{r['cycles']} cycles{' under load' if r['load'] else ''}, "
              f"SCHED_FIFO {'on' if r['realtime'] else 'not available'}"]
-    for title, run in (("", r), ("with the log written beside it: ", r.get("with_record"))):
+    for title, run in (("", r), ("with the log written beside it: ", r.get("with_record")),
+                       ("with the live view, no viewer: ", r.get("with_view")),
+                       ("with the live view and a viewer connected: ",
+                        r.get("with_view_client"))):
         if run is None:
             continue
         lp, fl = run["loop"], run["floor"]
-        if title:
+        if "record" in run:
             rec = run["record"]
             lines.append(f"{title}{rec['frames']} camera frames and every cycle's joints, "
                          f"{rec['log_bytes'] / 1e6:.1f} MB, {rec['dropped']} records dropped")
+        elif "view" in run:
+            v, got = run["view"], run["view"]["received"]
+            lines.append(f"{title}{v['frames']} camera frames and every cycle's joints, "
+                         f"{v['sent']} messages served, {v['dropped']} records dropped"
+                         + (f"; the viewer received {got['messages']} messages, "
+                            f"{got['bytes'] / 1e6:.1f} MB" if got else ""))
         lines += [
             f"loop : lateness p50 {lp['lateness_p50_ms']:.3f} ms, p99 "
             f"{lp['lateness_p99_ms']:.3f} ms, max {lp['lateness_max_ms']:.3f} ms, missed "
