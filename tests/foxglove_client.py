@@ -6,41 +6,16 @@ schema the server advertised."""
 from __future__ import annotations
 
 import asyncio
-import base64
 import json
 import struct
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
-SUBPROTOCOL = "foxglove.sdk.v1"
+from app.view.client import SUBPROTOCOL, protobuf_decoder
+
 MESSAGE_DATA = 1
-
-
-def protobuf_decoder(schema_name: str, schema_b64: str):
-    """A function decoding messages of ``schema_name`` from its FileDescriptorSet (base64)
-    into plain dicts (field names as in the .proto)."""
-    from google.protobuf import descriptor_pb2, descriptor_pool, json_format, message_factory
-
-    fds = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(schema_b64))
-    pool = descriptor_pool.DescriptorPool()
-    pending = list(fds.file)
-    while pending:  # files in an order that adds dependencies first
-        progressed = False
-        for f in list(pending):
-            if all(any(p.name == d for p in fds.file if p not in pending) for d in f.dependency):
-                pool.Add(f)
-                pending.remove(f)
-                progressed = True
-        if not progressed:
-            raise ValueError(f"schema {schema_name}: unresolved dependencies")
-    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))
-
-    def decode(data: bytes) -> dict:
-        return json_format.MessageToDict(cls.FromString(data), preserving_proto_field_name=True,
-                                         always_print_fields_with_no_presence=True)
-
-    return decode
+__all__ = ["Received", "collect", "protobuf_decoder"]
 
 
 @dataclass

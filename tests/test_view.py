@@ -305,3 +305,20 @@ def test_flag_errors_are_one_line_with_status_2(args, message, tmp_path: Path) -
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1].endswith(message)
+
+
+def test_the_layout_file_is_the_one_the_script_writes_and_names_every_view_channel() -> None:
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("foxglove_layout",
+                                                  ROOT / "scripts" / "foxglove_layout.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    cfg = load_config()
+    written = json.loads((ROOT / "docs" / "foxglove_layout.json").read_text())
+    assert written == module.layout(cfg)
+    text = json.dumps(written)
+    for topic in channel_specs([c.name for c in cfg.cameras]):
+        if topic != "/tracks":  # the tracks are drawn in the scene
+            assert f'"{topic}' in text, topic
