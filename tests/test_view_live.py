@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from tests.foxglove_client import Received, collect, protobuf_decoder
+from tests.test_replay import media  # noqa: F401 - the fixture
 
 pytestmark = pytest.mark.slow  # end to end: skipped by `pytest -m 'not slow'`
 
@@ -195,3 +196,29 @@ def test_the_log_holds_the_same_channels(live) -> None:
     assert scenes and all(any(e["id"].startswith("truth/") for e in s["entities"])
                           for s in scenes)
     assert len(scenes) >= len(got.messages["/scene"])  # the view may drop; the log does not
+
+
+def test_run_serves_the_view_of_the_live_agent(media) -> None:  # noqa: F811
+    """``run --view`` on a video, a WAV and the board emulator: a viewer gets every channel
+    and the loop's joints with their commands as it runs."""
+    from config import load_config
+    from hardware.emulators.board import BoardEmulator
+    from hardware.joints import ActuatorTable
+
+    cfg = load_config()
+    port = free_port()
+    with BoardEmulator(ActuatorTable.from_config(cfg), cfg.control_period_s) as emu:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app", "run", "--wide", str(media["wide"]), "--no-narrow",
+             "--audio-file", str(media["audio"]), "--port", emu.port, "--duration", "4",
+             "--view", "--view-port", str(port)],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            got = collect(port, until_s=120)
+        finally:
+            _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    assert set(PROTOBUF) | set(JSON) <= set(got.channels)
+    joints = [m for _, m in got.messages.get("/joints", [])]
+    assert len(joints) > 50 and all("commands_rad" in j for j in joints)
+    assert got.messages.get("/scene")
