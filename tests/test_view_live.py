@@ -20,7 +20,7 @@ import pytest
 from tests.foxglove_client import Received, collect, protobuf_decoder
 from tests.test_replay import media  # noqa: F401 - the fixture
 
-pytestmark = pytest.mark.slow  # end to end: skipped by `pytest -m 'not slow'`
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # servers and viewers in real time
 
 ROOT = Path(__file__).resolve().parents[1]
 PROTOBUF = {"/camera/wide/image": "foxglove.CompressedImage",
