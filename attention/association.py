@@ -241,16 +241,19 @@ Pairing = tuple[Track | None, FaceMeasurement, str, np.ndarray]
 
 
 def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates: Gates,
-                    batch: int, positions: np.ndarray | None = None) -> list[Pairing]:
+                    batch: int, positions: np.ndarray | None = None,
+                    position_covs: np.ndarray | None = None) -> list[Pairing]:
     """The faces of one camera paired with tracks, each with how it is to be used: 'full'
     (bearing and range), 'bearing' (its bearing gates with a track seen in this or the last
     batch that has no other face of this camera, its range does not: one camera cannot see
     two faces at one bearing, so the range is an outlier), 'duplicate' (at or just outside
     the bearing of such a track that has its face: dropped) or 'new' (start a track); and
     the face's covariance as an array. ``batch`` is the number of this face batch;
-    ``positions`` the tracks' positions stacked, if the caller has them."""
+    ``positions`` (N, 3) and ``position_covs`` (N, 3, 3) the tracks' positions and their
+    covariances stacked, if the caller has them."""
     r = np.array([m.covariance for m in faces], dtype=float)
-    cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3)
+    cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
+        if position_covs is None else position_covs
     spread = np.trace(cov, axis1=1, axis2=2)  # >= the largest eigenvalue
     direct = [k for k, tr in enumerate(all_tracks)
               if tr.unseen_speaker or tr.status == "tentative"

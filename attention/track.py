@@ -105,9 +105,15 @@ def coast_transition(dt_s: float, q_axes: np.ndarray, tau_s: float
 
 def face_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
     """Azimuth, elevation and range of the position in ``x`` seen from ``origin_m``."""
+    return np.array(face_hx_floats(x, origin_m))
+
+
+def face_hx_floats(x: Sequence[float], origin_m: Sequence[float]
+                   ) -> tuple[float, float, float]:
+    """``face_hx`` as a tuple of floats (for loops over many tracks)."""
     dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
     rxy = math.hypot(dx, dy)
-    return np.array([math.atan2(dy, dx), math.atan2(dz, rxy), math.sqrt(rxy * rxy + dz * dz)])
+    return math.atan2(dy, dx), math.atan2(dz, rxy), math.sqrt(rxy * rxy + dz * dz)
 
 
 def face_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:

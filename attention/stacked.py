@@ -1,0 +1,126 @@
+"""The belief's filter steps for many tracks at once: prediction and face updates on stacked
+state (N, 6) and covariance (N, 6, 6) arrays, so a crowd costs a few numpy calls per batch
+instead of a few per person.
+
+Each step is the same equations, in the same order, as the one-track filter
+(``PersonEKF.predict``, ``PersonEKF.update`` with ``face_jacobian``/``face_hx``), and gives the
+same floats: numpy's stacked ``matmul`` and ``inv`` run the per-matrix BLAS/LAPACK routine on
+every item. The predicted measurement alone is taken per track with ``math`` (``face_hx``):
+numpy's vectorised ``arctan2`` and ``hypot`` round differently in the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from attention.track import (
+    LINEAR_BEARING_RAD,
+    MIN_CORRELATION_DET,
+    MotionModel,
+    Track,
+    face_hx_floats,
+)
+from perception.measurements import FaceMeasurement
+
+TWO_PI = 2.0 * math.pi
+
+
+def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel) -> None:
+    """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
+    (F, Q) are predicted together; tracks already at or past ``t_s`` stay."""
+    groups: dict[tuple[float, bool], list[Track]] = {}
+    for tr in tracks:
+        dt = t_s - tr.t_s
+        if dt > 0.0:
+            groups.setdefault((dt, tr.coasting(t_s)), []).append(tr)
+    for (dt, coasting), group in groups.items():
+        f, q = model.matrices(dt, coasting)
+        x = (f @ np.array([tr.kf.x for tr in group])[..., None])[..., 0]
+        p = f @ np.array([tr.kf.P for tr in group]) @ f.T + q
+        for tr, xi, pi in zip(group, x, p):
+            tr.kf.x, tr.kf.P = xi, pi
+            tr.t_s = t_s
+
+
+def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
+    positive velocity diagonal and a well-conditioned position block (the same leading
+    minors of the correlation matrix). A boolean array (N,)."""
+    a00, a01, a02 = p[:, 0, 0], p[:, 0, 1], p[:, 0, 2]
+    a10, a11, a12 = p[:, 1, 0], p[:, 1, 1], p[:, 1, 2]
+    a20, a21, a22 = p[:, 2, 0], p[:, 2, 1], p[:, 2, 2]
+    with np.errstate(all="ignore"):
+        m2 = (a00 * a11 - a01 * a10) / (a00 * a11)
+        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+               + a02 * (a10 * a21 - a11 * a20)) / (a00 * a11 * a22)
+        return (np.isfinite(p).all(axis=(1, 2)) & np.isfinite(x).all(axis=1)
+                & (p[:, 3, 3] > 0.0) & (p[:, 4, 4] > 0.0) & (p[:, 5, 5] > 0.0)
+                & (a00 > 0.0) & (a11 > 0.0) & (a22 > 0.0)
+                & (m2 > MIN_CORRELATION_DET) & (det > MIN_CORRELATION_DET))
+
+
+FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: refused
+
+
+def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
+                 covs: Sequence[np.ndarray]) -> list[FaceUpdate | str]:
+    """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
+    stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
+    once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
+    set them, None where that would refuse (an unhealthy result), or "iterate" where the
+    prediction is off the face by more than ``LINEAR_BEARING_RAD`` (the caller runs
+    ``Track.update_face``, which iterates). Nothing is changed."""
+    out: list[FaceUpdate | str] = ["iterate"] * len(faces)
+    idx, hx = [], []
+    for k, (xk, m) in enumerate(zip(x.tolist(), faces)):
+        h = face_hx_floats(xk, m.origin_m)
+        if (abs((m.azimuth_rad - h[0] + math.pi) % TWO_PI - math.pi) <= LINEAR_BEARING_RAD
+                and abs(m.elevation_rad - h[1]) <= LINEAR_BEARING_RAD):
+            idx.append(k)
+            hx.append(h)
+    if not idx:
+        return out
+    ms = [faces[k] for k in idx]
+    x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
+    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in ms])
+    origin = np.array([m.origin_m for m in ms], dtype=float)
+    pred = np.array(hx)
+    r = np.array([covs[k] for k in idx], dtype=float)
+    # proportional_range: the range sd rescaled from the measured to the predicted range
+    scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
+    r[:, 2, :] *= scale
+    r[:, :, 2] *= scale
+    h = _face_jacobians(x0, origin)
+    pht = p0 @ h.transpose(0, 2, 1)
+    s = h @ pht + r
+    try:
+        si = np.linalg.inv(s)
+    except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
+        return out
+    k_gain = pht @ si
+    y = z - pred
+    y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
+    x1 = x0 + (k_gain @ y[..., None])[..., 0]
+    p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
+    p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
+    ok = healthy_all(x1, p1).tolist()
+    for j, k in enumerate(idx):
+        out[k] = (x1[j], p1[j]) if ok[j] else None
+    return out
+
+
+def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
+    """``face_jacobian`` for stacked states (N, 6) and origins (N, 3): (N, 3, 6)."""
+    dx, dy, dz = x[:, 0] - origin_m[:, 0], x[:, 1] - origin_m[:, 1], x[:, 2] - origin_m[:, 2]
+    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    rxy = np.sqrt(rxy2)
+    r2 = rxy2 + dz * dz
+    r = np.sqrt(r2)
+    h = np.zeros((len(x), 3, 6))
+    h[:, 0, 0], h[:, 0, 1] = -dy / rxy2, dx / rxy2
+    h[:, 1, 0], h[:, 1, 1], h[:, 1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
+    h[:, 2, 0], h[:, 2, 1], h[:, 2, 2] = dx / r, dy / r, dz / r
+    return h
