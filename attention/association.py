@@ -159,16 +159,14 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     most pairs are far apart, so the cost grows with the pairs that could gate.
     """
     n, m = len(positions_m), len(z)
-    d2_all = np.full((n, m), np.inf)
-    cost_all = d2_all.copy()
-    bearing_all = d2_all.copy()
+    out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
-    sep = positions_m[:, None, :] - origins_m[None, :, :]
-    rxy2 = np.maximum(sep[..., 0] ** 2 + sep[..., 1] ** 2, 1e-12)
-    daz = (z[None, :, 0] - np.arctan2(sep[..., 1], sep[..., 0]) + math.pi) % (2 * math.pi) \
-        - math.pi
-    ha, hb = -sep[..., 1], sep[..., 0]  # d azimuth / d(x, y), times r_xy^2
+    sx = positions_m[:, 0:1] - origins_m[None, :, 0]
+    sy = positions_m[:, 1:2] - origins_m[None, :, 1]
+    rxy2 = np.maximum(sx**2 + sy**2, 1e-12)
+    daz = (z[None, :, 0] - np.arctan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
+    ha, hb = -sy, sx  # d azimuth / d(x, y), times r_xy^2
     p = position_covs
     s_az = (ha * ha * p[:, None, 0, 0] + 2.0 * ha * hb * p[:, None, 0, 1]
             + hb * hb * p[:, None, 1, 1]) / (rxy2 * rxy2) + r[None, :, 0, 0]
@@ -176,24 +174,22 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         near = daz * daz <= max_gate * s_az
     ii, jj = np.nonzero(near)
     if ii.size == 0:
-        return d2_all, cost_all, bearing_all
-    d = positions_m[ii] - origins_m[jj]  # (K, 3)
-    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+        return out[0], out[1], out[2]
+    dx, dy, dz = (positions_m[ii] - origins_m[jj]).T  # (K,) each
     rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
     rxy = np.sqrt(rxy2)
     r2 = rxy2 + dz * dz
     rng = np.sqrt(r2)
-    h = np.zeros((ii.size, 3, 3))
-    h[:, 0, 0], h[:, 0, 1] = -dy / rxy2, dx / rxy2
-    h[:, 1, 0], h[:, 1, 1], h[:, 1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
-    h[:, 2, 0], h[:, 2, 1], h[:, 2, 2] = dx / rng, dy / rng, dz / rng
+    zero = np.zeros(ii.size)
+    h = np.array((-dy / rxy2, dx / rxy2, zero,
+                  -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
+                  dx / rng, dy / rng, dz / rng)).T.reshape(-1, 3, 3)
     s = h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]
-    y0 = (z[jj, 0] - np.arctan2(dy, dx) + math.pi) % (2.0 * math.pi) - math.pi
-    y1 = (z[jj, 1] - np.arctan2(dz, rxy) + math.pi) % (2.0 * math.pi) - math.pi
+    y0, y1 = (np.array((z[jj, 0] - np.arctan2(dy, dx), z[jj, 1] - np.arctan2(dz, rxy)))
+              + math.pi) % (2.0 * math.pi) - math.pi
     y2 = z[jj, 2] - rng
     # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-    s00, s01, s02 = s[:, 0, 0], s[:, 0, 1], s[:, 0, 2]
-    s11, s12, s22 = s[:, 1, 1], s[:, 1, 2], s[:, 2, 2]
+    s00, s01, s02, _, s11, s12, _, _, s22 = s.reshape(-1, 9).T
     c00, c11, c22 = s11 * s22 - s12 * s12, s00 * s22 - s02 * s02, s00 * s11 - s01 * s01
     c01, c02, c12 = s02 * s12 - s01 * s22, s01 * s12 - s02 * s11, s01 * s02 - s00 * s12
     det = s00 * c00 + s01 * c01 + s02 * c02
@@ -204,10 +200,11 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         cost = d2 + np.log(det)
     ok = (det > 0.0) & (c22 > 0.0) & (s00 > 0.0) & np.isfinite(cost) & (d2 >= 0.0) \
         & (d2_bearing >= 0.0)
-    d2_all[ii[ok], jj[ok]] = d2[ok]
-    cost_all[ii[ok], jj[ok]] = cost[ok]
-    bearing_all[ii[ok], jj[ok]] = d2_bearing[ok]
-    return d2_all, cost_all, bearing_all
+    if ok.all():
+        out[:, ii, jj] = (d2, cost, d2_bearing)
+    else:
+        out[:, ii[ok], jj[ok]] = np.array((d2, cost, d2_bearing))[:, ok]
+    return out[0], out[1], out[2]
 
 
 def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int]]:

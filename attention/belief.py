@@ -125,6 +125,12 @@ def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
     return d2, d2 + float(logdet)
 
 
+def _stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
+    """The tracks' states (N, 6) and covariances (N, 6, 6), stacked."""
+    return (np.array([tr.kf.x for tr in tracks]).reshape(-1, 6),
+            np.array([tr.kf.P for tr in tracks]).reshape(-1, 6, 6))
+
+
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
@@ -206,9 +212,11 @@ class Belief:
         else:
             self._sound(*args)
 
-    def _advance(self, t_s: float) -> None:
+    def _advance(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Predict every track to ``t_s``; their states and covariances stacked, if
+        ``predict_all`` gives them."""
         self.t_s = t_s
-        predict_all(self._tracks, t_s, self.model)
+        return predict_all(self._tracks, t_s, self.model)
 
     # --- faces -------------------------------------------------------------------------
 
@@ -218,10 +226,9 @@ class Belief:
         valid = [m for m in measurements if valid_face(m)]
         self.counts["rejected"] += len(measurements) - len(valid)
         self.counts["faces"] += len(valid)
-        self._advance(stamp_s)
+        stacked = self._advance(stamp_s)
         old = list(self._tracks)
-        x_all = np.array([tr.kf.x for tr in old]).reshape(-1, 6)
-        p_all = np.array([tr.kf.P for tr in old]).reshape(-1, 6, 6)
+        x_all, p_all = stacked if stacked is not None else _stack(old)
         pos = np.ascontiguousarray(x_all[:, :3])
         seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
         fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
@@ -234,8 +241,7 @@ class Belief:
             by_camera.setdefault(m.camera, []).append(m)
         for g, group in enumerate(by_camera.values()):
             if g > 0:  # the tracks as the previous camera's faces left them
-                x_all = np.array([tr.kf.x for tr in self._tracks]).reshape(-1, 6)
-                p_all = np.array([tr.kf.P for tr in self._tracks]).reshape(-1, 6, 6)
+                x_all, p_all = _stack(self._tracks)
                 pos = np.ascontiguousarray(x_all[:, :3])
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3])

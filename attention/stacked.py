@@ -28,14 +28,18 @@ from perception.measurements import FaceMeasurement
 TWO_PI = 2.0 * math.pi
 
 
-def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel) -> None:
+def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
+                ) -> tuple[np.ndarray, np.ndarray] | None:
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
-    (F, Q) are predicted together; tracks already at or past ``t_s`` stay."""
+    (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
+    states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
+    them were predicted together (the usual case), else None."""
     groups: dict[tuple[float, bool], list[Track]] = {}
     for tr in tracks:
         dt = t_s - tr.t_s
         if dt > 0.0:
             groups.setdefault((dt, tr.coasting(t_s)), []).append(tr)
+    x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
         x = (f @ np.array([tr.kf.x for tr in group])[..., None])[..., 0]
@@ -43,22 +47,23 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel) -> None
         for tr, xi, pi in zip(group, x, p):
             tr.kf.x, tr.kf.P = xi, pi
             tr.t_s = t_s
+    if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
+        return x, p  # type: ignore[return-value]
+    return None
 
 
 def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
-    a00, a01, a02 = p[:, 0, 0], p[:, 0, 1], p[:, 0, 2]
-    a10, a11, a12 = p[:, 1, 0], p[:, 1, 1], p[:, 1, 2]
-    a20, a21, a22 = p[:, 2, 0], p[:, 2, 1], p[:, 2, 2]
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = p[:, :3, :3].reshape(-1, 9).T
     with np.errstate(all="ignore"):
         m2 = (a00 * a11 - a01 * a10) / (a00 * a11)
         det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
                + a02 * (a10 * a21 - a11 * a20)) / (a00 * a11 * a22)
-        return (np.isfinite(p).all(axis=(1, 2)) & np.isfinite(x).all(axis=1)
-                & (p[:, 3, 3] > 0.0) & (p[:, 4, 4] > 0.0) & (p[:, 5, 5] > 0.0)
-                & (a00 > 0.0) & (a11 > 0.0) & (a22 > 0.0)
+        # the sum is finite only if every entry is (nan and inf propagate), as in healthy
+        return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
+                & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
                 & (m2 > MIN_CORRELATION_DET) & (det > MIN_CORRELATION_DET))
 
 
@@ -120,7 +125,7 @@ def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
     r2 = rxy2 + dz * dz
     r = np.sqrt(r2)
     h = np.zeros((len(x), 3, 6))
-    h[:, 0, 0], h[:, 0, 1] = -dy / rxy2, dx / rxy2
-    h[:, 1, 0], h[:, 1, 1], h[:, 1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
-    h[:, 2, 0], h[:, 2, 1], h[:, 2, 2] = dx / r, dy / r, dz / r
+    h[:, :, :3] = np.array((-dy / rxy2, dx / rxy2, np.zeros(len(x)),
+                            -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
+                            dx / r, dy / r, dz / r)).T.reshape(-1, 3, 3)
     return h

@@ -76,19 +76,17 @@ def hidden_behind(points_m: np.ndarray, origin_m: Sequence[float], occluders: np
     ``occluders`` stands nearer and within ``radius_m`` of the line of sight, at its own
     distance (a head in front hides a face behind it). A boolean array (N,)."""
     rel = np.asarray(points_m, dtype=float).reshape(-1, 3) - np.asarray(origin_m, dtype=float)
-    dist = np.linalg.norm(rel, axis=1)
-    out = np.zeros(len(rel), dtype=bool)
     idx = np.flatnonzero(occluders)
     if len(rel) < 2 or idx.size == 0:
-        return out
+        return np.zeros(len(rel), dtype=bool)
+    dist = np.sqrt(np.add.reduce(rel * rel, axis=1))  # np.linalg.norm's sum, without its checks
     with np.errstate(invalid="ignore", divide="ignore"):
         unit = rel / dist[:, None]
         cos = unit @ unit[idx].T  # (N, occluders): cosine of the angle between the two
         near = dist[idx]
         cos_limit = near / np.sqrt(near * near + radius_m * radius_m)  # the radius's angle
         nearer = near[None, :] < dist[:, None]
-        out = np.any(nearer & (cos > cos_limit[None, :]), axis=1)
-    return out
+        return np.any(nearer & (cos > cos_limit[None, :]), axis=1)
 
 
 @lru_cache(maxsize=32)
