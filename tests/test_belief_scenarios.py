@@ -152,8 +152,9 @@ def test_unseen_speaker_is_found_and_keeps_its_id() -> None:
 
 
 def test_bench_report() -> None:
-    result = bench_belief(CFG, people=(1, 5), batches=20)
-    assert set(result["people"]) == {"1", "5"}
+    result = bench_belief(CFG, people=(1, 20, 25), batches=20)
+    assert set(result["people"]) == {"1", "20", "25"}
+    assert all(r["confirmed"] == int(n) for n, r in result["people"].items())
     for r in result["people"].values():
         assert r["median_ms"] > 0 and r["p99_ms"] >= r["median_ms"]
     assert set(result["scenario_metrics"]) == {s.name for s in standard_scenarios()}
@@ -161,3 +162,5 @@ def test_bench_report() -> None:
                for m in result["scenario_metrics"].values())
     text = lines(result)
     assert text[0].startswith("belief:") and any("crossing" in s for s in text)
+    (slope,) = [s for s in text if "per extra person" in s]  # growth from 20 to 25 people
+    assert slope.strip().startswith("20 -> 25 people:")

@@ -20,7 +20,7 @@ from config.schema import RobotConfig
 from hardware.clock import stopwatch_ns
 from perception.measurements import FaceMeasurement
 
-GOAL_MS = {"20": 1.0}  # median time per batch for 20 people
+GOAL_MS = {"20": 0.3}  # median time per batch for 20 people
 WARMUP_BATCHES = 10
 
 
@@ -78,7 +78,7 @@ def time_batches(cfg: RobotConfig, n: int, batches: int, seed: int = 0) -> dict[
             "confirmed": confirmed}
 
 
-def bench_belief(cfg: RobotConfig, people: Sequence[int] = (1, 5, 20, 50),
+def bench_belief(cfg: RobotConfig, people: Sequence[int] = (1, 5, 20, 50, 100),
                  batches: int = 300) -> dict:
     """Batch timings by crowd size and the metrics of the standard scenarios."""
     from app.sim.scenarios import standard_scenarios
@@ -90,12 +90,24 @@ def bench_belief(cfg: RobotConfig, people: Sequence[int] = (1, 5, 20, 50),
             "attention_share": shares, "goals": {"median_ms": GOAL_MS}}
 
 
+def _slopes(people: dict[str, dict[str, float]]) -> list[str]:
+    """How the time grows with the crowd: the extra time per extra person from 20 people on
+    (constant if the cost is linear in the people)."""
+    sizes = sorted(int(n) for n in people if int(n) >= 20)
+    out = []
+    for a, b in zip(sizes, sizes[1:]):
+        slope = (people[str(b)]["median_ms"] - people[str(a)]["median_ms"]) * 1e3 / (b - a)
+        out.append(f"  {a} -> {b} people: {slope:.1f} us per extra person")
+    return out
+
+
 def lines(result: dict) -> list[str]:
     """The benchmark's figures as lines of text."""
     out = [f"belief: update_faces per batch ({result['batches']} batches, one face per person)"]
     for n, r in result["people"].items():
         out.append(f"  {n:>3} people: median {r['median_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms "
                    f"({r['per_person_us']:.0f} us per person; {r['confirmed']}/{n} confirmed)")
+    out.extend(_slopes(result["people"]))
     goal = result["goals"]["median_ms"]
     for n, limit in goal.items():
         if n in result["people"]:
