@@ -216,7 +216,8 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
         return []
     c = np.where(ok, cost, FORBIDDEN)
     rows, cols = linear_sum_assignment(c)
-    return [(int(i), int(j)) for i, j in zip(rows, cols) if ok[i, j]]
+    keep = ok[rows, cols]
+    return list(zip(rows[keep].tolist(), cols[keep].tolist()))
 
 
 def greedy_assign(d2: np.ndarray, gate: float) -> list[tuple[int, int]]:
@@ -268,12 +269,14 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
                                        max(gates.face, gates.exclusion))
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
     taken = set(pairs.values())
-    current = np.array([tr.hit_batch >= batch - 1 for tr in tracks])
+    current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []
     for j, m in enumerate(faces):
         if j in pairs:
             out.append((tracks[pairs[j]], m, "full", r[j]))
             continue
+        if current is None:
+            current = np.array([tr.hit_batch >= batch - 1 for tr in tracks])
         near = np.flatnonzero(current & (d2_bearing[:, j] <= gates.bearing))
         free = [i for i in near if i not in taken]
         if free:
