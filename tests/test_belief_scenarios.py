@@ -156,7 +156,7 @@ def test_bench_report() -> None:
     assert set(result["people"]) == {"1", "20", "25"}
     assert all(r["confirmed"] == int(n) for n, r in result["people"].items())
     for r in result["people"].values():
-        assert r["median_ms"] > 0 and r["p99_ms"] >= r["median_ms"]
+        assert r["median_ms"] > 0 and r["p99_ms"] >= r["median_ms"] and r["median_cpu_ms"] > 0
     assert set(result["scenario_metrics"]) == {s.name for s in standard_scenarios()}
     assert all({"id_switches", "rmse_m", "mota"} <= set(m)
                for m in result["scenario_metrics"].values())

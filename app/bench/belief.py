@@ -17,7 +17,7 @@ from app.sim.scenarios import LOOK_UP, scenario_metrics
 from attention.belief import Belief
 from attention.visibility import camera_view
 from config.schema import RobotConfig
-from hardware.clock import stopwatch_ns
+from hardware.clock import cpu_s, stopwatch_ns
 from perception.measurements import FaceMeasurement
 
 GOAL_MS = {"20": 0.3}  # median time per batch for 20 people
@@ -54,26 +54,31 @@ def _faces(cfg: RobotConfig, points: np.ndarray, origin: np.ndarray, stamp_s: fl
 
 
 def time_batches(cfg: RobotConfig, n: int, batches: int, seed: int = 0) -> dict[str, float]:
-    """Median and p99 time (ms) of ``update_faces`` for ``n`` people, one face each."""
+    """Median and p99 time (ms) of ``update_faces`` for ``n`` people, one face each, and the
+    median CPU time of the process (ms; on a busy machine the wall also counts the time the
+    process waited for a core)."""
     rng = np.random.default_rng(seed)
     belief = Belief(cfg.attention.belief)
     base = _crowd(n, rng)
     phase = rng.uniform(0.0, 2.0 * math.pi, n)
     samples: list[float] = []
+    cpu: list[float] = []
     for k in range(batches + WARMUP_BATCHES):
         t = k * 0.05
         sway = 0.1 * np.column_stack([np.sin(0.5 * t + phase), np.cos(0.4 * t + phase),
                                       np.zeros(n)])
         view = camera_view(cfg, "wide", LOOK_UP, t)
         faces = _faces(cfg, base + sway, np.asarray(view.origin_m), t, rng)
-        t0 = stopwatch_ns()
+        c0, t0 = cpu_s(), stopwatch_ns()
         belief.update_faces(t, faces, (view,))
-        dt = stopwatch_ns() - t0
+        dt, dc = stopwatch_ns() - t0, cpu_s() - c0
         if k >= WARMUP_BATCHES:
             samples.append(dt / 1e6)
+            cpu.append(dc * 1e3)
     arr = np.asarray(samples)
     confirmed = sum(p.status == "confirmed" for p in belief.persons(t))
     return {"median_ms": float(np.median(arr)), "p99_ms": float(np.percentile(arr, 99)),
+            "median_cpu_ms": float(np.median(cpu)),
             "per_person_us": float(np.median(arr)) * 1e3 / n, "tracks": len(belief),
             "confirmed": confirmed}
 
@@ -91,13 +96,15 @@ def bench_belief(cfg: RobotConfig, people: Sequence[int] = (1, 5, 20, 50, 100),
 
 
 def _slopes(people: dict[str, dict[str, float]]) -> list[str]:
-    """How the time grows with the crowd: the extra time per extra person from 20 people on
-    (constant if the cost is linear in the people)."""
+    """How the time grows with the crowd: the extra time per extra person from 20 people on,
+    by the wall and the CPU medians (constant if the cost is linear in the people)."""
     sizes = sorted(int(n) for n in people if int(n) >= 20)
     out = []
     for a, b in zip(sizes, sizes[1:]):
-        slope = (people[str(b)]["median_ms"] - people[str(a)]["median_ms"]) * 1e3 / (b - a)
-        out.append(f"  {a} -> {b} people: {slope:.1f} us per extra person")
+        ra, rb = people[str(a)], people[str(b)]
+        wall = (rb["median_ms"] - ra["median_ms"]) * 1e3 / (b - a)
+        cpu = (rb["median_cpu_ms"] - ra["median_cpu_ms"]) * 1e3 / (b - a)
+        out.append(f"  {a} -> {b} people: {wall:.1f} us per extra person (CPU {cpu:.1f} us)")
     return out
 
 
@@ -105,8 +112,9 @@ def lines(result: dict) -> list[str]:
     """The benchmark's figures as lines of text."""
     out = [f"belief: update_faces per batch ({result['batches']} batches, one face per person)"]
     for n, r in result["people"].items():
-        out.append(f"  {n:>3} people: median {r['median_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms "
-                   f"({r['per_person_us']:.0f} us per person; {r['confirmed']}/{n} confirmed)")
+        out.append(f"  {n:>3} people: median {r['median_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms, "
+                   f"CPU median {r['median_cpu_ms']:.3f} ms ({r['per_person_us']:.0f} us per "
+                   f"person; {r['confirmed']}/{n} confirmed)")
     out.extend(_slopes(result["people"]))
     goal = result["goals"]["median_ms"]
     for n, limit in goal.items():
