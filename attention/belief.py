@@ -131,6 +131,7 @@ def _stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
             np.array([tr.kf.P for tr in tracks]).reshape(-1, 6, 6))
 
 
+STACKED_FROM = 2  # faces of one camera updated in stacked arrays from this many on
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
@@ -279,8 +280,8 @@ class Belief:
         the states and covariances of ``self._tracks`` stacked, in order."""
         full = [k for k, (tr, _, kind, _) in enumerate(pairs)
                 if kind == "full" and tr is not None and not tr.unseen_speaker]
-        if not full:
-            return {}
+        if len(full) < STACKED_FROM:
+            return {}  # the track's own update: the same floats, sooner for one
         row = {id(tr): i for i, tr in enumerate(self._tracks)}
         rows = [row[id(pairs[k][0])] for k in full]
         done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],

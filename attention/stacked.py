@@ -34,6 +34,9 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
     them were predicted together (the usual case), else None."""
+    if len(tracks) == 1:  # one person: the track's own prediction, the same floats
+        tracks[0].predict_to(t_s, model)
+        return None
     groups: dict[tuple[float, bool], list[Track]] = {}
     for tr in tracks:
         dt = t_s - tr.t_s

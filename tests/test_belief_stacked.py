@@ -129,3 +129,12 @@ def test_health_check_agrees_with_the_one_track_check() -> None:
     want = [healthy(x, p) for x, p in zip(xs, ps)]
     assert got.tolist() == want
     assert 0 < sum(want) < len(want)
+
+
+def test_one_track_is_predicted_on_its_own_with_the_same_floats() -> None:
+    (tr,) = crowd(1, 6)
+    (ref,) = copies([tr])
+    assert predict_all([tr], 0.3, MODEL) is None  # nothing stacked for one
+    ref.predict_to(0.3, MODEL)
+    assert tr.t_s == 0.3 and np.array_equal(tr.kf.x, ref.kf.x)
+    assert np.array_equal(tr.kf.P, ref.kf.P)
