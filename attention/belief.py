@@ -40,7 +40,6 @@ import numpy as np
 
 from attention.association import (
     Gates,
-    Pairing,
     associate_faces,
     face_position,
     front_bearing,
@@ -48,7 +47,7 @@ from attention.association import (
     valid_face,
     valid_sound,
 )
-from attention.stacked import FaceUpdate, face_updates, predict_all
+from attention.stacked import apply_face, camera_updates, predict_all, stack
 from attention.track import (
     MIN_COS_CONE,
     UNSEEN_HEIGHT_SIGMA_M,
@@ -125,13 +124,6 @@ def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
     return d2, d2 + float(logdet)
 
 
-def _stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
-    """The tracks' states (N, 6) and covariances (N, 6, 6), stacked."""
-    return (np.array([tr.kf.x for tr in tracks]).reshape(-1, 6),
-            np.array([tr.kf.P for tr in tracks]).reshape(-1, 6, 6))
-
-
-STACKED_FROM = 2  # faces of one camera updated in stacked arrays from this many on
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
@@ -229,7 +221,7 @@ class Belief:
         self.counts["faces"] += len(valid)
         stacked = self._advance(stamp_s)
         old = list(self._tracks)
-        x_all, p_all = stacked if stacked is not None else _stack(old)
+        x_all, p_all = stacked if stacked is not None else stack(old)
         pos = np.ascontiguousarray(x_all[:, :3])
         seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
         fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
@@ -242,11 +234,11 @@ class Belief:
             by_camera.setdefault(m.camera, []).append(m)
         for g, group in enumerate(by_camera.values()):
             if g > 0:  # the tracks as the previous camera's faces left them
-                x_all, p_all = _stack(self._tracks)
+                x_all, p_all = stack(self._tracks)
                 pos = np.ascontiguousarray(x_all[:, :3])
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3])
-            updates = self._stacked_updates(pairs, x_all, p_all)
+            updates = camera_updates(self._tracks, pairs, x_all, p_all)
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":
@@ -262,7 +254,7 @@ class Belief:
                     tr.unseen_speaker = False
                     self.counts["takeovers"] += 1
                     hit.add(tr.id)
-                elif self._update(tr, m, kind, r, updates.get(k, "iterate")):
+                elif apply_face(tr, m, kind, r, updates.get(k, "iterate")):
                     hit.add(tr.id)
                     if kind == "bearing":
                         self.counts["range_outliers"] += 1
@@ -272,34 +264,6 @@ class Belief:
                 if m.mouth_activity is not None:
                     tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
         self._life_cycle(stamp_s, old, hit, seen)
-
-    def _stacked_updates(self, pairs: list[Pairing], x_all: np.ndarray, p_all: np.ndarray
-                         ) -> dict[int, FaceUpdate | str]:
-        """The stacked updates (``attention.stacked.face_updates``) of the pairs that give a
-        face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are
-        the states and covariances of ``self._tracks`` stacked, in order."""
-        full = [k for k, (tr, _, kind, _) in enumerate(pairs)
-                if kind == "full" and tr is not None and not tr.unseen_speaker]
-        if len(full) < STACKED_FROM:
-            return {}  # the track's own update: the same floats, sooner for one
-        row = {id(tr): i for i, tr in enumerate(self._tracks)}
-        rows = [row[id(pairs[k][0])] for k in full]
-        done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],
-                            [pairs[k][3] for k in full])
-        return dict(zip(full, done))
-
-    @staticmethod
-    def _update(tr: Track, m: FaceMeasurement, kind: str, r: np.ndarray,
-                done: FaceUpdate | str) -> bool:
-        """Apply a face to ``tr``: ``done``, the stacked update's result for it (refused if
-        None), or else the track's own update ('iterate': off the linear range, or a
-        bearing alone); False if refused."""
-        if isinstance(done, tuple):
-            tr.kf.x, tr.kf.P = done
-            return True
-        if done is None:
-            return False
-        return tr.update_face(m, r) if kind == "full" else tr.update_bearing(m)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:
         pos, cov = face_position(m)

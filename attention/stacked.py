@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from attention.association import Pairing
 from attention.track import (
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
@@ -132,3 +133,41 @@ def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
                             -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
                             dx / r, dy / r, dz / r)).T.reshape(-1, 3, 3)
     return h
+
+
+STACKED_FROM = 2  # faces of one camera updated in stacked arrays from this many on
+
+
+def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
+    """The tracks' states (N, 6) and covariances (N, 6, 6), stacked."""
+    return (np.array([tr.kf.x for tr in tracks]).reshape(-1, 6),
+            np.array([tr.kf.P for tr in tracks]).reshape(-1, 6, 6))
+
+
+def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
+                   p_all: np.ndarray) -> dict[int, FaceUpdate | str]:
+    """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
+    face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
+    states and covariances of ``tracks`` stacked, in order."""
+    full = [k for k, (tr, _, kind, _) in enumerate(pairs)
+            if kind == "full" and tr is not None and not tr.unseen_speaker]
+    if len(full) < STACKED_FROM:
+        return {}  # the track's own update: the same floats, sooner for one
+    row = {id(tr): i for i, tr in enumerate(tracks)}
+    rows = [row[id(pairs[k][0])] for k in full]
+    done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],
+                        [pairs[k][3] for k in full])
+    return dict(zip(full, done))
+
+
+def apply_face(tr: Track, m: FaceMeasurement, kind: str, r: np.ndarray,
+               done: FaceUpdate | str) -> bool:
+    """Apply a face to ``tr``: ``done``, the stacked update's result for it (refused if
+    None), or else the track's own update ('iterate': off the linear range, or a bearing
+    alone: ``kind`` 'bearing'); False if refused."""
+    if isinstance(done, tuple):
+        tr.kf.x, tr.kf.P = done
+        return True
+    if done is None:
+        return False
+    return tr.update_face(m, r) if kind == "full" else tr.update_bearing(m)
