@@ -47,6 +47,7 @@ from attention.association import (
     valid_face,
     valid_sound,
 )
+from attention.stacked import apply_face, camera_updates, predict_all, stack
 from attention.track import (
     MIN_COS_CONE,
     UNSEEN_HEIGHT_SIGMA_M,
@@ -204,10 +205,11 @@ class Belief:
         else:
             self._sound(*args)
 
-    def _advance(self, t_s: float) -> None:
+    def _advance(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Predict every track to ``t_s``; their states and covariances stacked, if
+        ``predict_all`` gives them."""
         self.t_s = t_s
-        for tr in self._tracks:
-            tr.predict_to(t_s, self.model)
+        return predict_all(self._tracks, t_s, self.model)
 
     # --- faces -------------------------------------------------------------------------
 
@@ -217,9 +219,10 @@ class Belief:
         valid = [m for m in measurements if valid_face(m)]
         self.counts["rejected"] += len(measurements) - len(valid)
         self.counts["faces"] += len(valid)
-        self._advance(stamp_s)
+        stacked = self._advance(stamp_s)
         old = list(self._tracks)
-        pos = np.array([tr.kf.x[:3] for tr in old]).reshape(-1, 3)
+        x_all, p_all = stacked if stacked is not None else stack(old)
+        pos = np.ascontiguousarray(x_all[:, :3])
         seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
         fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
         for v in views:
@@ -230,9 +233,13 @@ class Belief:
         for m in valid:
             by_camera.setdefault(m.camera, []).append(m)
         for g, group in enumerate(by_camera.values()):
+            if g > 0:  # the tracks as the previous camera's faces left them
+                x_all, p_all = stack(self._tracks)
+                pos = np.ascontiguousarray(x_all[:, :3])
             pairs = associate_faces(self._tracks, group, self.gates,
-                                    self.counts["face_batches"], pos if g == 0 else None)
-            for tr, m, kind, r in pairs:
+                                    self.counts["face_batches"], pos, p_all[:, :3, :3])
+            updates = camera_updates(self._tracks, pairs, x_all, p_all)
+            for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":
                         self.counts["duplicates"] += 1
@@ -247,7 +254,7 @@ class Belief:
                     tr.unseen_speaker = False
                     self.counts["takeovers"] += 1
                     hit.add(tr.id)
-                elif (tr.update_face(m, r) if kind == "full" else tr.update_bearing(m)):
+                elif apply_face(tr, m, kind, r, updates.get(k, "iterate")):
                     hit.add(tr.id)
                     if kind == "bearing":
                         self.counts["range_outliers"] += 1

@@ -1,0 +1,173 @@
+"""The belief's filter steps for many tracks at once: prediction and face updates on stacked
+state (N, 6) and covariance (N, 6, 6) arrays, so a crowd costs a few numpy calls per batch
+instead of a few per person.
+
+Each step is the same equations, in the same order, as the one-track filter
+(``PersonEKF.predict``, ``PersonEKF.update`` with ``face_jacobian``/``face_hx``), and gives the
+same floats: numpy's stacked ``matmul`` and ``inv`` run the per-matrix BLAS/LAPACK routine on
+every item. The predicted measurement alone is taken per track with ``math`` (``face_hx``):
+numpy's vectorised ``arctan2`` and ``hypot`` round differently in the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from attention.association import Pairing
+from attention.track import (
+    LINEAR_BEARING_RAD,
+    MIN_CORRELATION_DET,
+    MotionModel,
+    Track,
+    face_hx_floats,
+)
+from perception.measurements import FaceMeasurement
+
+TWO_PI = 2.0 * math.pi
+
+
+def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
+    (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
+    states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
+    them were predicted together (the usual case), else None."""
+    if len(tracks) == 1:  # one person: the track's own prediction, the same floats
+        tracks[0].predict_to(t_s, model)
+        return None
+    groups: dict[tuple[float, bool], list[Track]] = {}
+    for tr in tracks:
+        dt = t_s - tr.t_s
+        if dt > 0.0:
+            groups.setdefault((dt, tr.coasting(t_s)), []).append(tr)
+    x = p = None
+    for (dt, coasting), group in groups.items():
+        f, q = model.matrices(dt, coasting)
+        x = (f @ np.array([tr.kf.x for tr in group])[..., None])[..., 0]
+        p = f @ np.array([tr.kf.P for tr in group]) @ f.T + q
+        for tr, xi, pi in zip(group, x, p):
+            tr.kf.x, tr.kf.P = xi, pi
+            tr.t_s = t_s
+    if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
+        return x, p  # type: ignore[return-value]
+    return None
+
+
+def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
+    positive velocity diagonal and a well-conditioned position block (the same leading
+    minors of the correlation matrix). A boolean array (N,)."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = p[:, :3, :3].reshape(-1, 9).T
+    with np.errstate(all="ignore"):
+        m2 = (a00 * a11 - a01 * a10) / (a00 * a11)
+        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+               + a02 * (a10 * a21 - a11 * a20)) / (a00 * a11 * a22)
+        # the sum is finite only if every entry is (nan and inf propagate), as in healthy
+        return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
+                & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
+                & (m2 > MIN_CORRELATION_DET) & (det > MIN_CORRELATION_DET))
+
+
+FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: refused
+
+
+def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
+                 covs: Sequence[np.ndarray]) -> list[FaceUpdate | str]:
+    """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
+    stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
+    once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
+    set them, None where that would refuse (an unhealthy result), or "iterate" where the
+    prediction is off the face by more than ``LINEAR_BEARING_RAD`` (the caller runs
+    ``Track.update_face``, which iterates). Nothing is changed."""
+    out: list[FaceUpdate | str] = ["iterate"] * len(faces)
+    idx, hx = [], []
+    for k, (xk, m) in enumerate(zip(x.tolist(), faces)):
+        h = face_hx_floats(xk, m.origin_m)
+        if (abs((m.azimuth_rad - h[0] + math.pi) % TWO_PI - math.pi) <= LINEAR_BEARING_RAD
+                and abs(m.elevation_rad - h[1]) <= LINEAR_BEARING_RAD):
+            idx.append(k)
+            hx.append(h)
+    if not idx:
+        return out
+    ms = [faces[k] for k in idx]
+    x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
+    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in ms])
+    origin = np.array([m.origin_m for m in ms], dtype=float)
+    pred = np.array(hx)
+    r = np.array([covs[k] for k in idx], dtype=float)
+    # proportional_range: the range sd rescaled from the measured to the predicted range
+    scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
+    r[:, 2, :] *= scale
+    r[:, :, 2] *= scale
+    h = _face_jacobians(x0, origin)
+    pht = p0 @ h.transpose(0, 2, 1)
+    s = h @ pht + r
+    try:
+        si = np.linalg.inv(s)
+    except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
+        return out
+    k_gain = pht @ si
+    y = z - pred
+    y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
+    x1 = x0 + (k_gain @ y[..., None])[..., 0]
+    p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
+    p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
+    ok = healthy_all(x1, p1).tolist()
+    for j, k in enumerate(idx):
+        out[k] = (x1[j], p1[j]) if ok[j] else None
+    return out
+
+
+def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
+    """``face_jacobian`` for stacked states (N, 6) and origins (N, 3): (N, 3, 6)."""
+    dx, dy, dz = x[:, 0] - origin_m[:, 0], x[:, 1] - origin_m[:, 1], x[:, 2] - origin_m[:, 2]
+    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    rxy = np.sqrt(rxy2)
+    r2 = rxy2 + dz * dz
+    r = np.sqrt(r2)
+    h = np.zeros((len(x), 3, 6))
+    h[:, :, :3] = np.array((-dy / rxy2, dx / rxy2, np.zeros(len(x)),
+                            -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
+                            dx / r, dy / r, dz / r)).T.reshape(-1, 3, 3)
+    return h
+
+
+STACKED_FROM = 2  # faces of one camera updated in stacked arrays from this many on
+
+
+def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
+    """The tracks' states (N, 6) and covariances (N, 6, 6), stacked."""
+    return (np.array([tr.kf.x for tr in tracks]).reshape(-1, 6),
+            np.array([tr.kf.P for tr in tracks]).reshape(-1, 6, 6))
+
+
+def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
+                   p_all: np.ndarray) -> dict[int, FaceUpdate | str]:
+    """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
+    face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
+    states and covariances of ``tracks`` stacked, in order."""
+    full = [k for k, (tr, _, kind, _) in enumerate(pairs)
+            if kind == "full" and tr is not None and not tr.unseen_speaker]
+    if len(full) < STACKED_FROM:
+        return {}  # the track's own update: the same floats, sooner for one
+    row = {id(tr): i for i, tr in enumerate(tracks)}
+    rows = [row[id(pairs[k][0])] for k in full]
+    done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],
+                        [pairs[k][3] for k in full])
+    return dict(zip(full, done))
+
+
+def apply_face(tr: Track, m: FaceMeasurement, kind: str, r: np.ndarray,
+               done: FaceUpdate | str) -> bool:
+    """Apply a face to ``tr``: ``done``, the stacked update's result for it (refused if
+    None), or else the track's own update ('iterate': off the linear range, or a bearing
+    alone: ``kind`` 'bearing'); False if refused."""
+    if isinstance(done, tuple):
+        tr.kf.x, tr.kf.P = done
+        return True
+    if done is None:
+        return False
+    return tr.update_face(m, r) if kind == "full" else tr.update_bearing(m)
