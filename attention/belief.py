@@ -268,17 +268,20 @@ class Belief:
         tr.hit_batch = self.counts["face_batches"]
         self._next_id += 1
         self.counts["created"] += 1
-        self._promote(tr)
+        self._promote(tr, m.score)
         return tr
 
-    def _promote(self, tr: Track) -> bool:
+    def _promote(self, tr: Track, score: float = 0.0) -> bool:
         """Confirm a tentative track with M hits in its window (fewer when it is far from
-        every other track: then it cannot be one of them); True if it was."""
+        every other track: then it cannot be one of them; one when its first face, of
+        ``score``, is that sure besides); True if it was."""
         if tr.status != "tentative":
             return False
         need = self.settings.confirm_hits
         if self._isolated(tr):
             need = min(need, self.settings.confirm_hits_isolated)
+            if score >= self.settings.confirm_score_first:
+                need = 1
         if sum(tr.chances) >= need:
             tr.status = "confirmed"
             self.counts["confirmed"] += 1

@@ -188,6 +188,8 @@ class Faces:
     face_width_sigma_m: float = field(0.015, gt=0)
     box_sigma_fraction: float = field(0.08, gt=0, lt=1)
     box_aspect: float = field(1.25, gt=0.5, lt=2.5)  # height / width of a whole face's box
+    # replay and simulation: the whole frame every n-th frame, around the faces between
+    full_frame_every: int = field(1, ge=1)
 
 
 @dataclass(frozen=True)
@@ -283,6 +285,7 @@ class Belief:
     confirm_window: int = field(5, ge=1)  # ... among the last N chances to be seen
     confirm_hits_isolated: int = field(2, ge=1)  # hits enough far from every other track
     isolation_m: float = field(1.0, gt=0)  # ... that is, farther than this from them
+    confirm_score_first: float = field(0.9, gt=0)  # an isolated face this sure: its first hit
     lost_misses: int = field(5, ge=1)  # misses in view before a confirmed track is lost
     delete_misses: int = field(15, ge=1)  # misses in view before a track is deleted
     lost_spread_m: float = field(0.5, ge=0)  # a lost person may have moved this far (sd)

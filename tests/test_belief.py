@@ -29,7 +29,8 @@ from gaze.kinematics import GazeAngles
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
 CFG = load_config()
-SETTINGS = CFG.attention.belief
+# the life-cycle tests count hits: their faces (score 0.9) do not confirm on the first one
+SETTINGS = dataclasses.replace(CFG.attention.belief, confirm_score_first=1.0)
 DT = 0.05
 
 
@@ -196,6 +197,20 @@ def test_a_face_far_from_everyone_confirms_sooner_than_one_beside_a_track() -> N
     b.update_faces(4 * DT, [face(AHEAD, v.origin_m, 4 * DT), face(near, v.origin_m, 4 * DT)],
                    [v])
     assert sorted(p.status for p in b.persons(4 * DT)) == ["confirmed", "confirmed"]
+
+
+def test_a_sure_face_far_from_everyone_confirms_on_its_first_hit() -> None:
+    b = Belief(dataclasses.replace(SETTINGS, confirm_hits_isolated=2, confirm_score_first=0.9))
+    see(b, AHEAD, 0.0)  # score 0.9, alone in the room: someone new, at once
+    assert [p.status for p in b.persons(0.0)] == ["confirmed"]
+    near = (AHEAD[0], AHEAD[1] + 0.5, AHEAD[2])  # beside a known track, as sure: two hits
+    v = wide(DT, LOOK_UP)
+    b.update_faces(DT, [face(AHEAD, v.origin_m, DT), face(near, v.origin_m, DT)], [v])
+    assert sorted(p.status for p in b.persons(DT)) == ["confirmed", "tentative"]
+    unsure = Belief(dataclasses.replace(SETTINGS, confirm_hits_isolated=2,
+                                        confirm_score_first=0.95))
+    see(unsure, AHEAD, 0.0)  # alone but less sure than 0.95: it waits for a second hit
+    assert [p.status for p in unsure.persons(0.0)] == ["tentative"]
 
 
 def test_tentative_track_dies_once_m_of_n_is_out_of_reach() -> None:

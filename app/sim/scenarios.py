@@ -102,6 +102,7 @@ class SensorModel:
     sound_rate_hz: float = 50.0
     miss_probability: float = 0.05
     false_positives_per_frame: float = 0.02
+    false_positive_score: float = 0.8  # YuNet's false faces score under its true ones (0.9)
     sound_sigma_rad: float = 0.05
     voiced_probability: float = 0.85  # of a block while its person speaks
     occlusion_half_width_m: float = 0.2  # a nearer person hides faces this close, laterally
@@ -168,7 +169,8 @@ def _bearing(d: np.ndarray) -> tuple[float, float, float]:
 
 
 def _face(cfg: RobotConfig, model: CameraModel, view: CameraView, az: float, el: float,
-          rng_m: float, width_m: float, stamp_s: float) -> FaceMeasurement | None:
+          rng_m: float, width_m: float, stamp_s: float, score: float = 0.9
+          ) -> FaceMeasurement | None:
     """The measurement perception would give for a face of ``width_m`` at the (noisy)
     bearing and range, with perception's covariance; None if smaller than min_face_px."""
     faces = cfg.faces
@@ -186,7 +188,7 @@ def _face(cfg: RobotConfig, model: CameraModel, view: CameraView, az: float, el:
         return None
     u, v = model.ray_to_pixel(ray_c)[0]
     cov = ((s_az**2, 0.0, 0.0), (0.0, s_el**2, 0.0), (0.0, 0.0, s_r**2))
-    return FaceMeasurement(stamp_s, view.camera, az, el, rng_m, cov, view.origin_m, 0.9,
+    return FaceMeasurement(stamp_s, view.camera, az, el, rng_m, cov, view.origin_m, score,
                            (float(u - w_px / 2), float(v - w_px / 2), w_px, w_px))
 
 
@@ -222,7 +224,7 @@ def _frame_faces(cfg: RobotConfig, model: CameraModel, view: CameraView,
         ray = model.pixel_to_ray(rng.uniform(0, model.width_px), rng.uniform(0, model.height_px))
         az, el, _ = _bearing(np.asarray(view.rotation) @ ray[0])
         m = _face(cfg, model, view, az, el, float(rng.uniform(1.0, 4.5)), faces.face_width_m,
-                  stamp_s)
+                  stamp_s, sensors.false_positive_score)
         if m is not None:
             out.append((m, None))
     return out
