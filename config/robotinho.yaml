@@ -154,6 +154,9 @@ faces:
   face_width_sigma_m: 0.015
   box_sigma_fraction: 0.08
   box_aspect: 1.25       # YuNet's box around a whole face: 1.2-1.3 high per wide (frontal)
+  # replay and simulation detect the whole frame every 3rd frame and around the last faces
+  # between (recall 0.99 of every frame whole, docs/perception.md); live: every frame whole
+  full_frame_every: 3
 
 # Stereo microphone on the head, the pair along the head's y axis.
 microphones:

@@ -57,7 +57,8 @@ def feed_media(agent: Agent, cameras: dict[str, FakeCamera], mic: FakeMicrophone
     agent.pipeline.joints(0.0, GazeAngles())  # the head at neutral throughout
     end = 0.0
     pending: dict[str, tuple[Frame, list]] = {}
-    with single_threaded_opencv(), DetectorPool(agent.cfg, workers) as pool:
+    every = agent.cfg.faces.full_frame_every
+    with single_threaded_opencv(), DetectorPool(agent.cfg, workers, every) as pool:
         def submit(source: tuple[str, Any]):
             name, item = source
             return None if name == "audio" else pool.submit(name, item.image)
@@ -122,7 +123,8 @@ def feed_log(agent: Agent, reader, workers: int = 2,
             batch.clear()
             found.clear()
 
-    with single_threaded_opencv(), DetectorPool(agent.cfg, workers) as pool:
+    every = agent.cfg.faces.full_frame_every
+    with single_threaded_opencv(), DetectorPool(agent.cfg, workers, every) as pool:
         for msg, dets in detected(reader, pool):
             if start is None:
                 start = end = msg.stamp_s

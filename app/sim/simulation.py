@@ -260,7 +260,8 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
-        with single_threaded_opencv(), DetectorPool(self.cfg, len(self.cfg.cameras)) as pool:
+        with single_threaded_opencv(), DetectorPool(self.cfg, len(self.cfg.cameras),
+                                                     self.cfg.faces.full_frame_every) as pool:
             self.detectors = pool
             try:
                 return self._run(emulator, duration)
