@@ -101,12 +101,13 @@ def bench_latency(cfg: RobotConfig, trials: int = 5) -> dict:
     return {"trials": len(lat), "found": len(found),
             "latency_ms": [round(x, 1) for x in found],
             "median_ms": float(np.median(found)) if found else None,
-            "max_ms": max(found) if found else None, "goal_ms": 100.0}
+            "max_ms": max(found) if found else None, "goal_ms": 40.0, "goal_max_ms": 60.0}
 
 
 def lines(r: dict) -> list[str]:
     med = "n/a" if r["median_ms"] is None else f"{r['median_ms']:.0f} ms"
     mx = "n/a" if r["max_ms"] is None else f"{r['max_ms']:.0f} ms"
     return [f"face appearing -> first eye command towards it ({r['found']}/{r['trials']} "
-            f"trials): median {med}, max {mx} (goal <= {r['goal_ms']:.0f} ms); all: "
+            f"trials): median {med}, max {mx} (goal: median <= {r['goal_ms']:.0f} ms, max <= "
+            f"{r['goal_max_ms']:.0f} ms); all: "
             f"{r['latency_ms']}"]

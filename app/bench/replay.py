@@ -49,7 +49,7 @@ def bench_replay(cfg: RobotConfig, seconds: float = 60.0, workers: int = 2) -> d
             "bound_realtime_factor": cores * log_s / cpu,
             "one_worker_wall_s": runs[1][0], "one_worker_realtime_factor": log_s / runs[1][0],
             "same_result_with_one_worker": same,
-            "simulate_wall_s": sim_s, "goal_realtime_factor": 3.0}
+            "simulate_wall_s": sim_s, "goal_realtime_factor": 6.0}
 
 
 def lines(r: dict) -> list[str]:

@@ -102,7 +102,7 @@ class SensorModel:
     sound_rate_hz: float = 50.0
     miss_probability: float = 0.05
     false_positives_per_frame: float = 0.02
-    false_positive_score: float = 0.8  # YuNet's false faces score under its true ones (0.9)
+    false_positive_score: float = 0.8  # assumed under belief.confirm_score_first (0.9)
     sound_sigma_rad: float = 0.05
     voiced_probability: float = 0.85  # of a block while its person speaks
     occlusion_half_width_m: float = 0.2  # a nearer person hides faces this close, laterally
