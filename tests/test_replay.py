@@ -94,9 +94,12 @@ def test_simulate_record_then_replay_round_trip(tmp_path: Path) -> None:
                          text=True, timeout=600, cwd=ROOT)
     assert rep.returncode == 0, rep.stderr
     again = json.loads(rep.stdout)
-    # the same frames and sound through the same pipeline give the same perception
-    for key in ("frames", "detections", "audio_blocks", "voiced_blocks"):
+    # the same frames and sound through the same pipeline give the same perception, but for
+    # the JPEG: at quality 85 it moves a face near the score threshold across it now and then
+    # (and tracking by detection follows that into the next frames): 300 against 295 faces
+    for key in ("frames", "audio_blocks", "voiced_blocks"):
         assert again[key] == live[key], key
+    assert abs(again["detections"] - live["detections"]) <= 0.03 * live["detections"]
     assert again["damage"] is None
     # and the log's every cycle of readings and commands the same smoothness
     assert again["smoothness"] == live["smoothness"]
