@@ -92,7 +92,9 @@ def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray
     colour_wall = np.array([175.0, 185.0, 190.0]) * (0.8 + 0.2 * lit)
     colour[:] = np.where(floor[:, None], colour_floor, colour_wall)
     column = np.clip(colour, 0, 255).astype(np.uint8)
-    return np.ascontiguousarray(np.broadcast_to(column[:, None, :], (h, w, 3)))
+    # spread across the rows by OpenCV (nearest neighbour copies exactly), 5x faster than
+    # numpy's copy of a broadcast view
+    return cv2.resize(column[:, None, :], (w, h), interpolation=cv2.INTER_NEAREST)
 
 
 def _pt(u: float, v: float) -> tuple[int, int]:
