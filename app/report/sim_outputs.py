@@ -84,10 +84,17 @@ class VideoOut:
 
     def add(self, t_s: float, results: list[FrameResult], decision: Decision | None,
             tracks: dict[int, tuple[float, float, float]], saying: str | None = None) -> None:
-        panels = []
         focus = decision.gaze.track_id if decision is not None else None
-        for res in results:
-            img = res.frame.image.copy()
+        same = len({r.frame.image.shape for r in results}) == 1
+        if same:  # each image copied once, straight into its panel of the frame
+            first = results[0].frame.image
+            pw = first.shape[1]
+            frame = np.empty((first.shape[0], len(results) * pw, *first.shape[2:]), first.dtype)
+            panels = [frame[:, i * pw:(i + 1) * pw] for i in range(len(results))]
+        else:  # cameras of different sizes (a log's): side by side, then scaled to the video
+            panels = [np.empty_like(r.frame.image) for r in results]
+        for res, img in zip(results, panels):
+            img[:] = res.frame.image
             for det, m in zip(res.detections, res.measurements):
                 tid = _nearest(tracks, m.position_m())
                 colour = (0, 0, 255) if tid is not None and tid == focus else (0, 255, 0)
@@ -98,8 +105,8 @@ class VideoOut:
                             cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
             cv2.putText(img, f"{res.frame.camera}  t={t_s:6.2f}s", (8, 20),
                         cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
-            panels.append(img)
-        frame = np.hstack(panels) if len(panels) > 1 else panels[0]
+        if not same:
+            frame = np.hstack(panels)
         if decision is not None:
             g = decision.gaze
             text = f"focus: {g.kind} {g.name} ({g.reason})"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -141,11 +142,14 @@ class Simulation:
         self.agent.joints(t, readings)
         angles = self.drive.gaze.angles_of(readings)
         people = self.world.people_at(t)
+        shot = None  # the frames taken now are detected while the audio is made and heard
+        if state.cycle % self.camera_every == 0:
+            shot = self._shoot(t, angles, people)
         while self._audio_t + self.audio_block_s <= t + 1e-9:  # blocks heard up to now ...
             self._hear(self._audio_t, angles)
             self._audio_t += self.audio_block_s
-        if state.cycle % self.camera_every == 0:  # ... before the frames taken now
-            self._cameras(t, angles, people)
+        if shot is not None:  # ... before the frames taken now
+            self._see(t, *shot)
         for event in self.world.events_between(self._events_t, t):  # a visitor asks
             self.agent.explain(event.ask)
             self.log.asked.append((t, event.ask))
@@ -175,9 +179,9 @@ class Simulation:
         self.log.gaze_error.append((math.hypot(err.yaw_rad, err.pitch_rad),
                                     speed >= WALKING_M_S))
 
-    def _cameras(self, t: float, angles, people) -> None:
-        """Render both cameras from the eyes' pose now, find their faces side by side on the
-        detector pool, and give them to the pipeline (and the video, and the log)."""
+    def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
+        """Render both cameras from the eyes' pose now and start finding their faces on the
+        detector pool (the second camera renders while the first one's faces are sought)."""
         frames = []
         found = []
         for cam in self.cfg.cameras:
@@ -190,6 +194,11 @@ class Simulation:
                         self.models[cam.name], pose, person.position_m,
                         person.face_width_m) is not None:
                     self.log.first_visible[person.name] = t
+        return frames, found
+
+    def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
+        """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
+        the log), in the cycle they were taken."""
         results = self.agent.frames(t, frames, [f.result()[1] for f in found])
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
