@@ -105,6 +105,9 @@ class YuNetSession:
         options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        # no memory pattern: it plans and keeps a block per input size on top of the arena
+        # (37 MiB less over the four sessions of a simulation's pool, as fast)
+        options.enable_mem_pattern = False
         self._session = ort.InferenceSession(dynamic_model_bytes(str(model_path)), options,
                                              providers=["CPUExecutionProvider"])
         self._input = self._session.get_inputs()[0].name

@@ -163,6 +163,16 @@ def test_faces_partly_outside_the_image_are_clipped(wide: tuple[CameraModel, Pos
     assert img.shape == (model.height_px, model.width_px, 3)
 
 
+def test_the_empty_room_is_one_column_of_colours_repeated_plus_small_noise(
+        wide: tuple[CameraModel, Pose]) -> None:
+    model, pose = wide
+    img = render(model, pose, [], np.random.default_rng(5))
+    assert img.flags.c_contiguous and img.shape == (model.height_px, model.width_px, 3)
+    column = img.min(axis=1)  # the background's colour per row, under noise of 0..6
+    assert int((img.astype(int) - column[:, None, :]).max()) <= 6
+    assert int(np.ptp(column[:, 0].astype(int))) > 20  # the floor and the wall differ
+
+
 def test_near_people_hide_far_ones_and_frames_are_fast(
         wide: tuple[CameraModel, Pose]) -> None:
     model, pose = wide

@@ -122,7 +122,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     if not args.no_video:
         video = VideoSink(out / "cameras.mp4", [c.name for c in cfg.cameras],
                           size_px=cfg.cameras[0].resolution_px)
-        sinks.append(QueuedSink(video, "video", capacity=8))
+        sinks.append(QueuedSink(video, "video", capacity=3))  # 2.7 MB a record
     if args.record:
         sinks.append(log_sink(args.record, args.config, "virtual"))
     cfg = ros2.configured(args, cfg)

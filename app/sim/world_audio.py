@@ -136,9 +136,10 @@ class WorldAudio:
         """Person ``index``'s voice at 1 m, from world time 0 (made once, then cached)."""
         if index not in self._voices:
             spec = self.world.spec.people[index]
-            self._voices[index] = dry_voice(spec.voice, spec.voice_seed, spec.speaking,
-                                            self.world.duration_s + _MARGIN_S, self.fs)
-            self._padded_voices[index] = _padded(self._voices[index])
+            padded = _padded(dry_voice(spec.voice, spec.voice_seed, spec.speaking,
+                                       self.world.duration_s + _MARGIN_S, self.fs))
+            self._padded_voices[index] = padded
+            self._voices[index] = padded[2:-3]  # a view: the voice is kept once
         return self._voices[index]
 
     def late_tail(self, index: int) -> np.ndarray:
