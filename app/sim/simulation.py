@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -125,7 +126,10 @@ class Simulation:
         self.audio_block_s = audio_block_s
         self.on_frames = on_frames
         self.progress = progress
-        self.detectors: DetectorPool | None = None  # while running
+        # while running: a pool of one thread per camera, so each camera's frames are found
+        # on a thread of its own, the two side by side, with one YuNet session per camera
+        # (a shared pool of two threads ends up with a session per camera on each thread)
+        self.detectors: dict[str, DetectorPool] = {}
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
         self._body_names = tuple(  # plotted with the face off too: still
@@ -188,7 +192,7 @@ class Simulation:
             pose = camera_pose(self.cfg.kinematics, cam, angles)
             image = render(self.models[cam.name], pose, people, self.rng)
             frames.append(Frame(cam.name, t, self.pipeline.counts.frames, image))
-            found.append(self.detectors.submit(cam.name, image))  # type: ignore[union-attr]
+            found.append(self.detectors[cam.name].submit(cam.name, image))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         self.models[cam.name], pose, person.position_m,
@@ -269,14 +273,17 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
-        with single_threaded_opencv(), DetectorPool(self.cfg, len(self.cfg.cameras)) as pool:
-            self.detectors = pool
+        with single_threaded_opencv(), ExitStack() as pools:
             try:
+                for cam in self.cfg.cameras:
+                    self.detectors[cam.name] = pools.enter_context(
+                        DetectorPool(replace(self.cfg, cameras=(cam,)), 1))
                 return self._run(emulator, duration)
             finally:
                 face = self.drive.face
                 self.log.face = None if face is None else face.counts.as_dict()
                 self._loop = None
+                self.detectors = {}
                 emulator.stop()
 
     def _run(self, emulator: BoardEmulator, duration: float):
