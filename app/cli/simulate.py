@@ -161,6 +161,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
               + stats.line(), file=sys.stderr, flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
                    speech_turns(spec, duration, world.repeat, sim.audio))
+    sim.audio.release()  # the plots need the room's voices and reverberation no more
     files = [write_json(out / "summary.json", data)]
     exhibits = world.exhibits(cfg.exhibits)
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,

@@ -132,6 +132,12 @@ class WorldAudio:
         self._ambient: dict[int, np.ndarray] = {}
         self._ambient_window = np.sin(np.pi * np.arange(_AMBIENT_CHUNK) / _AMBIENT_CHUNK)
 
+    def release(self) -> None:
+        """Forget the cached voices, reverberation and noise chunks (made again if asked):
+        a run's outputs need the memory once its audio is all heard."""
+        for cache in (self._voices, self._padded_voices, self._late, self._ambient):
+            cache.clear()
+
     def voice(self, index: int) -> np.ndarray:
         """Person ``index``'s voice at 1 m, from world time 0 (made once, then cached)."""
         if index not in self._voices:
