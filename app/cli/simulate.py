@@ -123,7 +123,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     if not args.no_video:
         video = VideoSink(out / "cameras.mp4", [c.name for c in cfg.cameras],
                           size_px=cfg.cameras[0].resolution_px)
-        sinks.append(QueuedSink(video, "video", capacity=8))
+        sinks.append(QueuedSink(video, "video", capacity=3))  # 2.7 MB a record
     if args.record:
         sinks.append(log_sink(args.record, args.config, "virtual", cfg=cfg,
                               truth=world.people_at, exhibits=world.exhibits(cfg.exhibits)))
@@ -164,6 +164,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
               + stats.line(), file=sys.stderr, flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
                    speech_turns(spec, duration, world.repeat, sim.audio))
+    sim.audio.release()  # the plots need the room's voices and reverberation no more
     files = [write_json(out / "summary.json", data)]
     exhibits = world.exhibits(cfg.exhibits)
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,

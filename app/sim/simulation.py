@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -124,7 +126,10 @@ class Simulation:
         self.audio_block_s = audio_block_s
         self.on_frames = on_frames
         self.progress = progress
-        self.detectors: DetectorPool | None = None  # while running
+        # while running: a pool of one thread per camera, so each camera's frames are found
+        # on a thread of its own, the two side by side, with one YuNet session per camera
+        # (a shared pool of two threads ends up with a session per camera on each thread)
+        self.detectors: dict[str, DetectorPool] = {}
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
         self._body_names = tuple(  # plotted with the face off too: still
@@ -141,11 +146,14 @@ class Simulation:
         self.agent.joints(t, readings)
         angles = self.drive.gaze.angles_of(readings)
         people = self.world.people_at(t)
+        shot = None  # the frames taken now are detected while the audio is made and heard
+        if state.cycle % self.camera_every == 0:
+            shot = self._shoot(t, angles, people)
         while self._audio_t + self.audio_block_s <= t + 1e-9:  # blocks heard up to now ...
             self._hear(self._audio_t, angles)
             self._audio_t += self.audio_block_s
-        if state.cycle % self.camera_every == 0:  # ... before the frames taken now
-            self._cameras(t, angles, people)
+        if shot is not None:  # ... before the frames taken now
+            self._see(t, *shot)
         for event in self.world.events_between(self._events_t, t):  # a visitor asks
             self.agent.explain(event.ask)
             self.log.asked.append((t, event.ask))
@@ -175,21 +183,26 @@ class Simulation:
         self.log.gaze_error.append((math.hypot(err.yaw_rad, err.pitch_rad),
                                     speed >= WALKING_M_S))
 
-    def _cameras(self, t: float, angles, people) -> None:
-        """Render both cameras from the eyes' pose now, find their faces side by side on the
-        detector pool, and give them to the pipeline (and the video, and the log)."""
+    def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
+        """Render both cameras from the eyes' pose now and start finding their faces on the
+        detector pool (the second camera renders while the first one's faces are sought)."""
         frames = []
         found = []
         for cam in self.cfg.cameras:
             pose = camera_pose(self.cfg.kinematics, cam, angles)
             image = render(self.models[cam.name], pose, people, self.rng)
             frames.append(Frame(cam.name, t, self.pipeline.counts.frames, image))
-            found.append(self.detectors.submit(cam.name, image))  # type: ignore[union-attr]
+            found.append(self.detectors[cam.name].submit(cam.name, image))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         self.models[cam.name], pose, person.position_m,
                         person.face_width_m) is not None:
                     self.log.first_visible[person.name] = t
+        return frames, found
+
+    def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
+        """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
+        the log), in the cycle they were taken."""
         results = self.agent.frames(t, frames, [f.result()[1] for f in found])
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
@@ -260,15 +273,18 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
-        with single_threaded_opencv(), DetectorPool(self.cfg, len(self.cfg.cameras),
-                                                     self.cfg.faces.full_frame_every) as pool:
-            self.detectors = pool
+        with single_threaded_opencv(), ExitStack() as pools:
             try:
+                for cam in self.cfg.cameras:
+                    self.detectors[cam.name] = pools.enter_context(
+                        DetectorPool(replace(self.cfg, cameras=(cam,)), 1,
+                                     self.cfg.faces.full_frame_every))
                 return self._run(emulator, duration)
             finally:
                 face = self.drive.face
                 self.log.face = None if face is None else face.counts.as_dict()
                 self._loop = None
+                self.detectors = {}
                 emulator.stop()
 
     def _run(self, emulator: BoardEmulator, duration: float):
