@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.doa_evidence import Evidence, SecondTalker
 from perception.doa_sigma import broadside_correction, cone_sigma_rad
 
 SPEED_OF_SOUND_M_S = 343.0
@@ -51,6 +52,8 @@ CHANGE_LAG_SAMPLES = 3.0
 CHANGE_KEEP_SAMPLES = 1.5
 CHANGE_AGREE_SAMPLES = 1.5
 CHANGE_COHERENCE = 0.3
+_NONE = np.empty((0, 0), dtype=complex)  # no voiced frames in a block
+_NONE_1D = np.empty(0)
 
 
 def cone_angle_rad(tau_s: float, spacing_m: float,
@@ -210,6 +213,10 @@ class DoaTracker:
     fast); ``memory_s`` is how long accumulated evidence lasts, and a voice that follows
     ``silence_reset_s`` of silence starts afresh, for it may be another speaker's (inf: never),
     as does one whose frames agree on another delay for ``change_frames`` (0: never).
+    ``second_talker`` tracks a second delay beside the reported one, from the frames that
+    peak away from it (``perception.doa_evidence.SecondTalker``): a new talker who begins
+    while the last one still talks, or still echoes, takes over the report with their own
+    evidence once their frames weigh half as much as the reported talker's.
     The cone angle is corrected
     for the echoes' pull toward broadside (``correct_broadside``; False keeps the raw asin(c tau /
     d)) and its sigma comes from ``perception.doa_sigma``, times ``sigma_scale`` (1: as fitted
@@ -222,7 +229,7 @@ class DoaTracker:
                  onset_power: float = 3.0, coherence_power: float = 3.0,
                  speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
                  sigma_scale: float = 1.0, silence_reset_s: float = 0.25,
-                 change_frames: int = CHANGE_FRAMES) -> None:
+                 change_frames: int = CHANGE_FRAMES, second_talker: bool = True) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
         self.spacing_m = spacing_m
@@ -249,6 +256,9 @@ class DoaTracker:
         self._forget = math.exp(-hop_s / memory_s)
         self._tail = 10.0 ** (-6.0 * hop_s / rt60_s)  # reverberant power left after a hop
         self._rise = 10.0 ** (0.3 * hop_s)  # the noise floor may rise 3 dB per second
+        self.second_talker = second_talker
+        self.second = SecondTalker(self.search.bins.size, self.fs, hop_s)
+        self.takeovers = 0  # times a second talker took over the report
         self.reset()
 
     def reset(self) -> None:
@@ -266,15 +276,8 @@ class DoaTracker:
         k = self.search.bins.size
         self._tau: float | None = None  # the delay last reported
         self._run: list[float] = []  # lags of the coherent frames that disagree, in a row
-        self._acc = np.zeros(k, dtype=complex)
-        self._acc_abs = 0.0
-        self._acc_n = 0.0
-        self._acc_coh = 0.0
-        self._acc_share = 0.0
-        self._lag_w = 0.0  # sums of frame weight, weight x lag, weight x lag^2, weight^2
-        self._lag_m1 = 0.0
-        self._lag_m2 = 0.0
-        self._lag_w2 = 0.0
+        self._ev = Evidence(k)
+        self.second.reset()
         self._quiet_s = 0.0
 
     def _changed(self, lags_s: np.ndarray, coherence: np.ndarray) -> bool:
@@ -347,16 +350,7 @@ class DoaTracker:
             power = 0.5 * (spec_l.real ** 2 + spec_l.imag ** 2
                            + spec_r.real ** 2 + spec_r.imag ** 2)
             share = self._direct_share(power)
-            decay = self._forget ** frames.shape[0]
-            self._acc *= decay
-            self._acc_abs *= decay
-            self._acc_n *= decay
-            self._acc_coh *= decay
-            self._acc_share *= decay
-            self._lag_w *= decay
-            self._lag_m1 *= decay
-            self._lag_m2 *= decay
-            self._lag_w2 *= decay * decay
+            self._ev.decay(self._forget ** frames.shape[0])
             if voiced:
                 cross = spec_l * np.conj(spec_r)
                 onset = share ** self.onset_power if self.onset_power != 1.0 else share
@@ -368,39 +362,44 @@ class DoaTracker:
                 coherence = np.clip(peak / total, 0.0, 1.0)
                 if self.coherence_power > 0:
                     weighted = weighted * (coherence ** self.coherence_power)[:, None]
-                if self._changed(self.search.lags_s[best], coherence):
+                lag = self.search.lags_s[best]
+                mean_share = share.mean(axis=1)
+                if self._changed(lag, coherence):
                     self._forget_evidence()  # another talker: their own frames from now on
                 ages = self._forget ** np.arange(frames.shape[0] - 1, -1, -1)
-                self._acc += ages @ weighted
-                mass = np.abs(weighted).sum(axis=1)
-                self._acc_abs += float(ages @ mass)
-                w = ages * mass
-                lag = self.search.lags_s[best]
-                self._lag_w += float(w.sum())
-                self._lag_m1 += float(w @ lag)
-                self._lag_m2 += float(w @ lag ** 2)
-                self._lag_w2 += float(w @ w)
-                self._acc_n += float(ages.sum())
-                self._acc_coh += float(ages @ coherence)
-                self._acc_share += float(ages @ share.mean(axis=1))
+                self._ev.add(weighted, ages, lag, coherence, mean_share)
+                if self.second_talker and self.second.step(
+                        frames.shape[0], weighted, lag, coherence, mean_share, self._tau,
+                        self.search):
+                    self._take_over()
+            elif self.second_talker:
+                self.second.step(frames.shape[0], _NONE, _NONE_1D, _NONE_1D, _NONE_1D,
+                                 None, self.search)
         self._quiet_s = 0.0 if voiced else self._quiet_s + np.shape(samples)[0] / self.fs
-        if self._acc_abs <= 0.0:
+        ev = self._ev
+        if ev.abs <= 0.0:
             return DoaEstimate(0.0, 0.0, math.pi / 2, 0.0)
-        tau, value, _ = self.search.peak(self._acc)
+        tau, value, _ = self.search.peak(ev.acc)
         self._tau = tau
         # evidence ages: after a silence the last direction is reported with less confidence
         freshness = math.exp(-self._quiet_s / self.memory_s)
-        confidence = max(0.0, min(1.0, value / self._acc_abs)) * freshness
+        confidence = max(0.0, min(1.0, value / ev.abs)) * freshness
         raw = cone_angle_rad(tau, self.spacing_m, self.c)
         angle = broadside_correction(raw, confidence) if self.correct_broadside else raw
-        n = max(self._acc_n, _EPS)
-        w = max(self._lag_w, _EPS)
-        mean = self._lag_m1 / w
-        spread = math.sqrt(max(0.0, self._lag_m2 / w - mean * mean))
-        share = self._acc_share / n
-        frames_eff = self._lag_w ** 2 / max(self._lag_w2, _EPS)
+        n = max(ev.n, _EPS)
+        spread = ev.lag_spread_s()
+        share = ev.share / n
+        frames_eff = ev.frames_eff()
         sigma = min(math.pi / 2, self.sigma_scale * cone_sigma_rad(
-            angle, confidence, spread, frames_eff, self._acc_n, share, abs(angle - raw),
+            angle, confidence, spread, frames_eff, ev.n, share, abs(angle - raw),
             self.spacing_m, self.c))
-        return DoaEstimate(tau, angle, sigma, confidence, self._acc_n, self._acc_coh / n,
+        return DoaEstimate(tau, angle, sigma, confidence, ev.n, ev.coh / n,
                            share, spread, frames_eff, angle - raw)
+
+    def _take_over(self) -> None:
+        """The second talker's evidence becomes the reported one's; the second starts over."""
+        ev = self.second.evidence
+        self.second.reset(taken_from_s=self._tau)
+        self.takeovers += 1
+        self._ev = ev
+        self._run.clear()

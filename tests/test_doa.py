@@ -195,14 +195,15 @@ def test_a_voice_after_a_silence_is_heard_afresh() -> None:
 
 def test_another_talker_without_a_pause_is_heard_within_a_few_frames() -> None:
     """Talker A at +3 samples, then at once talker B at -4 (a turn without a pause): the
-    tracker reports B within 100 ms; one that never restarts still reports A then."""
+    tracker reports B within 100 ms; one that neither restarts nor tracks a second talker
+    still reports A then."""
     rng = np.random.default_rng(6)
     a = np.stack(_delayed_pair(rng.standard_normal(3 * FS), 3.0), axis=1)[:FS]
     b = np.stack(_delayed_pair(rng.standard_normal(3 * FS), -4.0), axis=1)
     x = np.concatenate([a, b[: FS // 2]])
     lags = {}
     for frames in (8, 0):
-        tracker = DoaTracker(SPACING, FS, change_frames=frames)
+        tracker = DoaTracker(SPACING, FS, change_frames=frames, second_talker=frames > 0)
         out = [tracker.step(x[i:i + BLOCK], voiced=True).tau_s * FS
                for i in range(0, x.shape[0] - BLOCK + 1, BLOCK)]
         lags[frames] = out[FS // BLOCK + 4]  # 100 ms into B

@@ -1,0 +1,174 @@
+"""The direction tracker's second talker: a new talker's delay found while the reported one
+still talks, the takeover rule, and no takeovers on a single talker in a room."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.sim.signals import speech_like
+from perception.doa import DoaTracker
+from perception.doa_evidence import (
+    SECOND_MIN_FRAMES,
+    Evidence,
+    SecondTalker,
+    takes_over,
+)
+from perception.vad import VoiceActivityDetector
+from tests.pra_rooms import SPACING, pra_room
+from tests.test_doa import _delayed_pair
+
+FS = 16000
+BLOCK = 320
+
+
+def _frames(lag_samples: float, count: int, weight: float = 1.0, coherence: float = 0.8
+            ) -> list[tuple[float, float, float, float]]:
+    """``count`` recent frames peaking at ``lag_samples``, all of age factor 1."""
+    return [(lag_samples / FS, coherence, weight, 1.0)] * count
+
+
+def test_takes_over_needs_enough_agreeing_frames_and_their_weight() -> None:
+    old, new = 3.0 / FS, -4.0 / FS
+    few = _frames(-4.0, SECOND_MIN_FRAMES - 1) + _frames(3.0, 2)
+    assert not takes_over(few, new, old, FS)
+    enough = _frames(-4.0, SECOND_MIN_FRAMES) + _frames(3.0, 2 * SECOND_MIN_FRAMES)
+    assert takes_over(enough, new, old, FS)  # half the reported talker's weight suffices
+    outweighed = _frames(-4.0, SECOND_MIN_FRAMES) + _frames(3.0, 2 * SECOND_MIN_FRAMES + 1)
+    assert not takes_over(outweighed, new, old, FS)
+    incoherent = _frames(-4.0, 3 * SECOND_MIN_FRAMES, coherence=0.1)
+    assert not takes_over(incoherent, new, old, FS)
+    elsewhere = _frames(-6.5, 3 * SECOND_MIN_FRAMES)  # 2.5 samples off the second delay
+    assert not takes_over(elsewhere, new, old, FS)
+    older = [(lag, coh, w * 0.1, age * 0.1) for lag, coh, w, age in enough]
+    assert not takes_over(older, new, old, FS)  # aged frames count less than fresh ones
+
+
+def test_evidence_ages_and_keeps_its_statistics() -> None:
+    ev = Evidence(4)
+    weighted = np.ones((2, 4), dtype=complex)
+    ev.add(weighted, np.array([0.5, 1.0]), np.array([1e-4, 3e-4]), np.array([0.4, 0.8]),
+           np.array([0.2, 0.6]))
+    assert ev.abs == pytest.approx(6.0) and ev.n == pytest.approx(1.5)
+    assert ev.coh == pytest.approx(1.0) and ev.share == pytest.approx(0.7)
+    # frame weights 2 and 4 at lags 1e-4 and 3e-4: mean 2.33e-4, spread sqrt(8/9) 1e-4
+    assert ev.lag_spread_s() == pytest.approx(math.sqrt(8.0 / 9.0) * 1e-4)
+    assert ev.frames_eff() == pytest.approx(36.0 / 20.0)
+    ev.decay(0.5)
+    assert ev.abs == pytest.approx(3.0) and ev.lag_w2 == pytest.approx(5.0)
+    assert ev.frames_eff() == pytest.approx(36.0 / 20.0)  # ageing keeps the proportions
+
+
+def _two_talkers(seed: int, level_b: float) -> np.ndarray:
+    """Talker A (white noise, +3 samples) for 3 s, talker B (-4 samples, ``level_b`` times
+    A's amplitude) from 1 s on: an overlap of 2 s."""
+    rng = np.random.default_rng(seed)
+    a = np.stack(_delayed_pair(rng.standard_normal(6 * FS), 3.0), axis=1)[: 3 * FS]
+    b = np.stack(_delayed_pair(rng.standard_normal(6 * FS), -4.0), axis=1)
+    x = a.copy()
+    x[FS:] += level_b * b[: 2 * FS]
+    return x
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_second_talker_is_found_while_the_first_still_talks(seed: int) -> None:
+    """A slightly quieter talker B joins A: within 150 ms the second track holds B's delay,
+    from the frames B dominates, and the report ends on the louder A."""
+    x = _two_talkers(seed, 0.9)
+    tracker = DoaTracker(SPACING, FS)
+    found_s = None
+    for i in range(0, x.shape[0] - BLOCK + 1, BLOCK):
+        est = tracker.step(x[i:i + BLOCK], voiced=True)
+        t_s = (i + BLOCK) / FS
+        second = tracker.second.tau_s
+        if found_s is None and t_s > 1.0 and second is not None \
+                and abs(second * FS + 4.0) < 0.5:
+            found_s = t_s
+    assert found_s is not None and found_s - 1.0 <= 0.15
+    assert est.tau_s * FS == pytest.approx(3.0, abs=0.3)
+
+
+def _room_two(rt60_s: float, seed: int, snr_db: float = 20.0) -> np.ndarray:
+    """``speech_like`` from +30 deg for 1.3 s and from -40 deg from 1 s to 2.5 s (an overlap
+    of 0.3 s) in a 6 x 5 x 3 m shoebox, talkers 1.5 m from the pair, all at 1.2 m height."""
+    pra = pytest.importorskip("pyroomacoustics")
+    rng = np.random.default_rng(seed)
+    dim = [6.0, 5.0, 3.0]
+    centre = np.array([2.0, 2.5, 1.2])
+    absorption, order = pra.inverse_sabine(rt60_s, dim)
+    room = pra.ShoeBox(dim, fs=FS, materials=pra.Material(absorption), max_order=order)
+    a, _ = speech_like(1.3, FS, rng)
+    b, _ = speech_like(1.5, FS, rng)
+    for az_deg, signal, delay_s in ((30.0, a, 0.0), (-40.0, b, 1.0)):
+        az = math.radians(az_deg)
+        room.add_source(centre + 1.5 * np.array([math.cos(az), math.sin(az), 0.0]),
+                        signal=signal, delay=delay_s)
+    room.add_microphone_array(np.array([[centre[0]] * 2,
+                                        [centre[1] + SPACING / 2, centre[1] - SPACING / 2],
+                                        [centre[2]] * 2]))
+    room.simulate()
+    x = room.mic_array.signals.T[: int(2.5 * FS)]
+    power = np.mean(x[: int(0.9 * FS)] ** 2)
+    return x + rng.standard_normal(x.shape) * math.sqrt(power / 10 ** (snr_db / 10))
+
+
+def _reached_s(x: np.ndarray, second_talker: bool, azimuth_deg: float, after_s: float
+               ) -> float:
+    """When the tracker first reports a voiced block within 5 deg of ``azimuth_deg`` after
+    ``after_s`` (inf: never)."""
+    vad = VoiceActivityDetector(FS, block_s=BLOCK / FS)
+    tracker = DoaTracker(SPACING, FS, second_talker=second_talker)
+    for i in range(0, x.shape[0] - BLOCK + 1, BLOCK):
+        voiced = vad.step(x[i:i + BLOCK]).voiced
+        est = tracker.step(x[i:i + BLOCK], voiced)
+        t_s = (i + BLOCK) / FS
+        if t_s > after_s and voiced and abs(math.degrees(est.cone_angle_rad)
+                                            - azimuth_deg) < 5.0:
+            return t_s
+    return math.inf
+
+
+def test_a_talker_who_begins_in_an_overlap_is_reported_sooner_in_a_room() -> None:
+    """In reverberant rooms, a talker who begins while the last one still talks is reported
+    sooner with the second track than by the accumulated evidence turning over alone."""
+    rooms = [(0.6, 1), (0.6, 2), (0.4, 3)]
+    with_second = [_reached_s(_room_two(rt60, seed), True, -40.0, 1.0) for rt60, seed in rooms]
+    without = [_reached_s(_room_two(rt60, seed), False, -40.0, 1.0) for rt60, seed in rooms]
+    assert all(w <= o for w, o in zip(with_second, without))
+    assert sum(with_second) <= sum(without) - 0.3
+    assert max(with_second) <= 1.0 + 0.6
+
+
+@pytest.mark.parametrize(("rt60", "snr", "azimuth"), [
+    (0.3, 10.0, -45.0), (0.3, 30.0, 60.0), (0.6, 10.0, 20.0), (0.6, 30.0, -45.0),
+])
+def test_a_single_talker_in_a_room_is_not_taken_over_by_its_echoes(
+        rt60: float, snr: float, azimuth: float) -> None:
+    x = pra_room(rt60, snr, azimuth, 0, 1.5, 3.0)
+    vad = VoiceActivityDetector(FS, block_s=BLOCK / FS)
+    tracker = DoaTracker(SPACING, FS)
+    for i in range(0, x.shape[0] - BLOCK + 1, BLOCK):
+        tracker.step(x[i:i + BLOCK], vad.step(x[i:i + BLOCK]).voiced)
+    assert tracker.takeovers == 0
+
+
+def test_the_second_track_forgets_and_waits_for_a_report() -> None:
+    """Nothing reported yet: no second talker; frames away from the report are its
+    evidence, which a reset forgets."""
+    search = DoaTracker(SPACING, FS).search
+    bins = search.bins.size
+    second = SecondTalker(bins, FS, 0.008)
+    weighted = np.ones((3, bins), dtype=complex)
+    lags = np.full(3, -4.0 / FS)
+    coherence = np.full(3, 0.9)
+    share = np.full(3, 0.5)
+    assert not second.step(3, weighted, lags, coherence, share, None, search)
+    assert second.tau_s is None and second.evidence.abs == 0
+    second.step(3, weighted, lags, coherence, share, 3.0 / FS, search)
+    assert second.evidence.abs > 0 and second.tau_s is not None
+    second.step(3, weighted, lags, coherence, share, 3.0 / FS, search)
+    assert second.evidence.n == pytest.approx(2.0 * (1 + 0.96 + 0.96 ** 2), rel=0.1)
+    second.reset()
+    assert second.evidence.abs == 0 and second.tau_s is None
