@@ -11,7 +11,9 @@ lies away from the reported delay are accumulated on their own, with a shorter m
 peak of that second cross-spectrum is the second talker's delay. It takes over the report
 (``DoaTracker`` then continues from the second evidence, not from nothing) once, over the
 last ``window_s``, frames that agree with the second delay weigh as much as those that agree
-with the reported one, and enough of them agree. The talker it took over from takes it back
+with the reported one, enough of them agree, and the frames behind the second evidence
+peak close together (``SECOND_SPREAD_SAMPLES``: one source; a room's echoes of the reported
+talker scatter). The talker it took over from takes it back
 within ``SECOND_RETURN_S`` only if their frames weigh clearly more (``SECOND_RETURN_RATIO``):
 in a long overlap of two voices of one level the report does not flip at every syllable.
 Frames are weighed as they are accumulated: by their share of new power (the precedence
@@ -33,6 +35,7 @@ SECOND_KEEP_SAMPLES = 1.5  # ... this close to the reported delay, with the repo
 SECOND_COHERENCE = 0.3  # frames less coherent than this are counted by no one
 SECOND_MIN_FRAMES = 5  # agreeing coherent frames (age-weighted) before the second takes over
 SECOND_RATIO = 0.5  # their weight over that of the frames agreeing with the reported delay
+SECOND_SPREAD_SAMPLES = 1.25  # the second evidence's frames peak this close together at most
 SECOND_MEMORY_S = 0.2  # forgetting time of the second evidence and of the frame counts
 SECOND_RETURN_S = 1.0  # for this long after a takeover, the talker taken over from ...
 SECOND_RETURN_RATIO = 2.0  # ... takes the report back only with this ratio (no ping-pong)
@@ -151,6 +154,8 @@ class SecondTalker:
         corr[near] = -np.inf  # the second talker's peak, away from the reported one's
         tau = float(search.lags_s[int(np.argmax(corr))])
         self.tau_s = tau
+        if self.evidence.lag_spread_s() * self.fs > SECOND_SPREAD_SAMPLES:
+            return False  # scattered frames: echoes rather than a talker
         back = (self._return_left_s > 0.0 and self.taken_from_s is not None
                 and abs(tau - self.taken_from_s) * self.fs <= SECOND_AGREE_SAMPLES)
         return takes_over(list(self._frames), tau, reported_tau_s, self.fs,
