@@ -50,10 +50,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (results)")
     p.add_argument("--no-video", action="store_true", help="skip the annotated video")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
-    p.add_argument("--realtime", action="store_true",
-                   help="replay at the speed the material was recorded (default with --view)")
-    p.add_argument("--rate", type=float, metavar="X",
-                   help="replay at X times the recorded speed (e.g. 0.5, 2)")
+    view.add_pace_arguments(p, "replay at the speed the material was recorded")
     ros2.add_arguments(p)
     view.add_arguments(p)
     p.set_defaults(run=run)
@@ -76,23 +73,9 @@ def _bag_flags(args: argparse.Namespace) -> list[str]:
             if getattr(args, f"bag_{k}") is not None]
 
 
-def pacer(args: argparse.Namespace):
-    """The pace of the replay: None (as fast as it goes) unless ``--realtime``, ``--rate`` or
-    ``--view`` (at 1x) asks for one; a rate that is not positive is the user's error."""
-    from app.runtime.pacing import Pacer
-    from hardware.clock import MonotonicClock
-
-    rate = getattr(args, "rate", None)
-    if rate is not None and not rate > 0:
-        raise UserError(f"--rate must be positive, got {rate:g}")
-    if rate is None and (getattr(args, "realtime", False) or getattr(args, "view", False)):
-        rate = 1.0
-    return None if rate is None else Pacer(MonotonicClock(), rate)
-
-
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     cfg = ros2.configured(args, cfg)
-    args.pace = pacer(args)
+    args.pace = view.pacer(args)
     shown = view.sinks(args, cfg)
     if not cfg.ros2.enabled:
         return _run(args, cfg, shown)

@@ -8,6 +8,7 @@ import json
 import resource
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from app.cli import ros2, view
@@ -29,6 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     ros2.add_arguments(p)
     view.add_arguments(p)
+    view.add_pace_arguments(p, "simulate no faster than the world's own time")
     p.set_defaults(run=run)
     return p
 
@@ -98,6 +100,16 @@ def world_exhibits(spec, cfg: RobotConfig):
     return cfg.exhibits if spec.exhibits is None else spec.exhibits
 
 
+def _paced(progress: Progress, pace: Callable[[float], None]
+           ) -> Callable[[float, float], None]:
+    """The progress callback, held back each cycle until the world's time ``t_s`` is due
+    (``--realtime``, ``--rate``, ``--view``); the simulation's own clock is untouched."""
+    def call(t_s: float, total_s: float) -> None:
+        progress(t_s, total_s)
+        pace(t_s)
+    return call
+
+
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     from app.report.sim_outputs import explanations, plot_joints, plot_top_view, summary
     from app.runtime.sinks import QueuedSink, VideoSink, log_sink
@@ -136,7 +148,9 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         node = open_node(cfg)
         sinks.append(ros2_sink(cfg, node, live=False))
     progress = Progress(sys.stderr.isatty(), total_s=duration)
-    sim = Simulation(cfg, world, seed, progress=progress, sinks=sinks)
+    pace = view.pacer(args)
+    sim = Simulation(cfg, world, seed, progress=progress if pace is None else
+                     _paced(progress, pace), sinks=sinks)
     stopped_by: list[signal.Signals] = []
 
     def on_signal(signum: int, _frame: object) -> None:

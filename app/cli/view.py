@@ -1,5 +1,7 @@
 """The ``--view`` flags of ``run``, ``simulate`` and ``replay``: a Foxglove live view served
-while the command runs (docs/live_view.md), on loopback unless ``--view-host`` says otherwise."""
+while the command runs (docs/live_view.md), on loopback unless ``--view-host`` says otherwise;
+and the pace (``--realtime``, ``--rate``) at which ``replay`` and ``simulate`` go, so a viewer
+can watch them."""
 
 from __future__ import annotations
 
@@ -33,3 +35,27 @@ def sinks(args: argparse.Namespace, cfg: Any,
     if not 0 <= args.view_port <= 65535:
         raise UserError(f"--view-port must be in 0..65535, got {args.view_port}")
     return [view_sink(cfg, args.view_host, args.view_port, truth=truth, exhibits=exhibits)]
+
+
+def add_pace_arguments(p: argparse.ArgumentParser, realtime_help: str) -> None:
+    """``--realtime`` and ``--rate X``: the pace of material that could go as fast as the CPU."""
+    p.add_argument("--realtime", action="store_true",
+                   help=f"{realtime_help} (the default with --view)")
+    p.add_argument("--rate", type=float, metavar="X",
+                   help="go at X times that speed (e.g. 0.5, 2)")
+
+
+def pacer(args: argparse.Namespace) -> Any:
+    """The pace of a replay or simulation: None (as fast as it goes) unless ``--realtime``,
+    ``--rate`` or ``--view`` (at 1x) asks for one; a rate that is not positive is the user's
+    error."""
+    from app.errors import UserError
+    from app.runtime.pacing import Pacer
+    from hardware.clock import MonotonicClock
+
+    rate = getattr(args, "rate", None)
+    if rate is not None and not rate > 0:
+        raise UserError(f"--rate must be positive, got {rate:g}")
+    if rate is None and (getattr(args, "realtime", False) or getattr(args, "view", False)):
+        rate = 1.0
+    return None if rate is None else Pacer(MonotonicClock(), rate)
