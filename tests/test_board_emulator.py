@@ -20,6 +20,7 @@ from hardware.joints import ActuatorFlag, ActuatorTable, BoardFlag, JointCommand
 from hardware.link import LinkError
 from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
+from tests.terminal import as_from_a_terminal
 
 pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 
@@ -190,7 +191,7 @@ def test_emulate_board_command(tmp_path: Path) -> None:
     port = tmp_path / "robot-board"
     proc = subprocess.Popen([sys.executable, "-m", "app", "emulate-board", "--port-link",
                              str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=as_from_a_terminal)
     try:
         assert wait_for(port.is_symlink, 30.0), proc.stderr.read() if proc.poll() else ""
         with link_to(str(port)) as link:

@@ -15,6 +15,7 @@ from app.logs.reader import LogReader
 from config import load_config
 from hardware.emulators.board import BoardEmulator
 from hardware.joints import ActuatorTable
+from tests.terminal import as_from_a_terminal
 from tests.test_replay import media  # noqa: F401 - the fixture
 
 pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
@@ -33,7 +34,8 @@ def test_signal_walks_the_robot_to_neutral_and_closes_the_log(media, tmp_path: P
         proc = subprocess.Popen(
             [sys.executable, "-m", "app", "run", "--wide", str(media["wide"]), "--no-narrow",
              "--audio-file", str(media["audio"]), "--port", emu.port, "--record", str(log)],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+            preexec_fn=as_from_a_terminal)
         try:
             deadline = time.monotonic() + 60.0
             moved = False

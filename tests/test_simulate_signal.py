@@ -15,6 +15,7 @@ import pytest
 from app.logs.reader import LogReader
 from config import load_config
 from hardware.joints import ActuatorTable
+from tests.terminal import as_from_a_terminal
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # end to end, in real time
 
@@ -47,7 +48,8 @@ def test_signal_stops_simulate_cleanly(tmp_path: Path, sig: signal.Signals, stat
     log, out = tmp_path / "run.mcap", tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "app", "simulate", "--scenario", str(world),
                              "--no-video", "--record", str(log), "--out", str(out), "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            preexec_fn=as_from_a_terminal)
     try:
         deadline = time.monotonic() + 25.0  # a few simulated seconds of images in the log
         while (not log.exists() or log.stat().st_size < 4_000_000) and proc.poll() is None:

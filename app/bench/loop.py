@@ -120,16 +120,11 @@ class _CameraFeeder:
         self._thread.join(timeout=2.0)
 
 
-def bench_loop(cfg: RobotConfig, cycles: int, load: bool, record: bool = False,
-               view: bool = False) -> dict:
+def bench_loop(cfg: RobotConfig, cycles: int, load: bool, record: bool = False) -> dict:
     """The loop beside its floor; with ``record``, then the same loop again while a log of
-    its joints (every cycle) and both cameras (25 fps) is written beside it; with ``view``,
-    again while the live view serves them, without and with a viewer (app.bench.view)."""
+    its joints (every cycle) and both cameras (25 fps) is written beside it (the live view's
+    runs: app.bench.view)."""
     result = _bench_loop(cfg, cycles, load, None)
-    if view:
-        from app.bench.view import view_runs
-
-        result.update(view_runs(cfg, cycles, load))
     if not record:
         return result
     with tempfile.TemporaryDirectory() as tmp:

@@ -100,7 +100,11 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     if args.name == "loop":
         from app.bench.loop import bench_loop
 
-        result = bench_loop(cfg, max(10, args.cycles), args.load, args.record, args.view)
+        result = bench_loop(cfg, max(10, args.cycles), args.load, args.record)
+        if args.view:  # again while the live view serves, without and with a viewer
+            from app.bench.view import view_runs
+
+            result.update(view_runs(cfg, max(10, args.cycles), args.load))
         return _print(args, result, _loop_lines)
     if args.name == "decoder":
         from app.bench.decoder import bench_decoder

@@ -93,7 +93,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig,
     sinks: list[QueuedSink] = []
     try:
         if args.record:
-            sinks.append(log_sink(args.record, args.config, "monotonic", live=True, cfg=cfg))
+            sinks.append(log_sink(args.record, args.config, "monotonic", live=True,
+                                  view=view.log_encoder(cfg)))
         sinks += view.sinks(args, cfg)
         if cfg.ros2.enabled:
             from app.ros2.node import ros2_sink

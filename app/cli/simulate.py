@@ -137,8 +137,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
                           size_px=cfg.cameras[0].resolution_px)
         sinks.append(QueuedSink(video, "video", capacity=3))  # 2.7 MB a record
     if args.record:
-        sinks.append(log_sink(args.record, args.config, "virtual", cfg=cfg,
-                              truth=world.people_at, exhibits=world.exhibits(cfg.exhibits)))
+        sinks.append(log_sink(args.record, args.config, "virtual", view=view.log_encoder(
+            cfg, truth=world.people_at, exhibits=world.exhibits(cfg.exhibits))))
     sinks += view.sinks(args, cfg, truth=world.people_at, exhibits=world.exhibits(cfg.exhibits))
     cfg = ros2.configured(args, cfg)
     node = None

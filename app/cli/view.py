@@ -59,3 +59,12 @@ def pacer(args: argparse.Namespace) -> Any:
     if rate is None and (getattr(args, "realtime", False) or getattr(args, "view", False)):
         rate = 1.0
     return None if rate is None else Pacer(MonotonicClock(), rate)
+
+
+def log_encoder(cfg: Any, truth: Callable[[float], Sequence[Any]] | None = None,
+                exhibits: Sequence[Any] | None = None) -> Any:
+    """The live view's annotations, scene and voice for a log (the log keeps its own camera
+    and JSON topics), so Foxglove shows a log as it shows the live view."""
+    from app.view.encoder import ViewEncoder
+
+    return ViewEncoder(cfg, images=False, log_topics=False, truth=truth, exhibits=exhibits)

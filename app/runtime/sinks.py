@@ -187,9 +187,7 @@ class RecorderSink:
         self.writer = writer
         self.view = view
         if view is not None:
-            from app.view.encoder import TAKES
-
-            self.takes = tuple(dict.fromkeys(self.takes + TAKES))
+            self.takes = tuple(dict.fromkeys(self.takes + tuple(view.takes)))
 
     def put(self, record: Record) -> None:
         if isinstance(record, (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)):
@@ -254,12 +252,11 @@ class VideoSink:
 
 
 def log_sink(path: str, config_file: str | None, clock_name: str,
-             live: bool = False, cfg: Any = None, truth: Any = None,
-             exhibits: Any = None) -> QueuedSink:
+             live: bool = False, view: Any = None) -> QueuedSink:
     """The MCAP log at ``path`` as a queued sink, holding the merged config of the run;
-    ``live``: drop (counting) rather than make the loop wait. With the robot's ``cfg``, the
-    live view's annotations, scene and voice go in too (``truth``, ``exhibits``: as for the
-    view). A path that cannot be written is the user's error, in one line."""
+    ``live``: drop (counting) rather than make the loop wait. With ``view`` (an encoder of
+    the live view's channels, app.cli.view.log_encoder), its annotations, scene and voice go
+    in too. A path that cannot be written is the user's error, in one line."""
     from app.errors import UserError
     from app.logs.writer import LogWriter
     from config.loader import merged_text
@@ -268,9 +265,4 @@ def log_sink(path: str, config_file: str | None, clock_name: str,
         writer = LogWriter(path, merged_text(config_file), clock_name=clock_name)
     except OSError as exc:
         raise UserError(f"{path}: cannot write: {exc.strerror}") from None
-    view = None
-    if cfg is not None:
-        from app.view.encoder import ViewEncoder
-
-        view = ViewEncoder(cfg, images=False, log_topics=False, truth=truth, exhibits=exhibits)
     return QueuedSink(RecorderSink(writer, view), "log", capacity=256, drop_when_full=live)

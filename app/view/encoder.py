@@ -114,6 +114,8 @@ class ViewEncoder:
     exhibits to draw (default the config's); the scene is redrawn at every decision and at
     most every ``scene_period_s`` of the joints' time between them."""
 
+    takes = TAKES  # the records it turns into messages, for a sink that carries it
+
     def __init__(self, cfg: RobotConfig, images: bool = True, log_topics: bool = True,
                  truth: Callable[[float], Sequence[Any]] | None = None,
                  exhibits: Sequence[Any] | None = None, scene_period_s: float = 0.1,
