@@ -43,7 +43,6 @@ Controller = Callable[[LoopState], "JointCommand | None"]
 
 
 STATS_WINDOW = 1 << 15  # timing samples kept per series: the latest 6.5 min at 12 ms
-SILENT_S = 0.25  # no status for this long: the board is silent, the shutdown waits for none
 
 
 def _window() -> deque[float]:
@@ -122,7 +121,6 @@ class ControlLoop:
         self.first_status_wait_s = first_status_wait_s  # >0: after connecting, wait for it
         self.stats = LoopStats()
         self.status: JointStatus | None = None
-        self._status_at = -math.inf  # the clock's time when the newest status came
         self._stop = threading.Event()
         self._seq = 1  # the board echoes 0 before its first command: never mistake that for a reply
         self._sent_at: dict[int, float] = {}
@@ -157,9 +155,7 @@ class ControlLoop:
         return self.stats
 
     def shutdown(self, timeout_s: float = 10.0) -> bool:
-        """Walk to the neutral posture within the speed limits, then relax; True if done.
-        The walk waits for the readings to show neutral, unless the board has gone silent
-        (nothing to wait for: it ends once the commands are there)."""
+        """Walk to the neutral posture within the speed limits, then relax; True if done."""
         if not self.link.is_open:
             return False
         deadline = self.clock.now()
@@ -181,10 +177,9 @@ class ControlLoop:
         return done
 
     def _at_neutral(self, tolerance_rad: float = 0.01) -> bool:
-        """Whether the newest status shows every joint at its neutral position (true when
-        there is none, or none for ``SILENT_S``: a board that does not answer)."""
-        if self.status is None or self.clock.now() - self._status_at > SILENT_S:
-            return True  # nothing to wait for: no (fresh) readings from this board
+        """Whether the newest status shows every joint at its neutral position."""
+        if self.status is None:
+            return True  # nothing to wait for: no readings from this board
         return all(abs(p - n) <= tolerance_rad
                    for p, n in zip(self.status.positions_rad, self.table.neutral_rad))
 
@@ -258,7 +253,6 @@ class ControlLoop:
                 self.stats.round_trip_s.append(status.stamp_s - sent)
         if statuses:
             self.status = statuses[-1]
-            self._status_at = self.clock.now()
         return statuses
 
     def _await_reply(self, seq: int) -> None:

@@ -146,26 +146,6 @@ def test_a_mute_board_does_not_stop_the_loop() -> None:
         assert len(stats.round_trip_s) <= 25
 
 
-def test_the_shutdown_does_not_wait_for_a_silent_board() -> None:
-    """A board that stops answering: the walk to neutral ends once the commands are there,
-    not at the 10 s timeout waiting for readings that never come (virtual time)."""
-    clock = VirtualClock(0.0, io_wait_s=0.05)
-    with BoardEmulator(TABLE, PERIOD, clock=clock) as emu:
-        def hook(state: LoopState) -> None:
-            emu.faults.mute = state.cycle >= 20
-
-        link = link_to(emu.port)
-        loop = ControlLoop(link, TABLE, clock, PERIOD, neck_to(0.1, hook), reply_wait_s=0.05,
-                           first_status_wait_s=1.0)
-        clock.advance(0.1)
-        loop.run(cycles=60, shutdown=False)
-        start = clock.now()
-        walked = loop.shutdown()
-        took_s = clock.now() - start
-        link.close()
-    assert walked and took_s < 2.0
-
-
 def test_vanished_board_is_reconnected(tmp_path: Path) -> None:
     port = tmp_path / "board"
     emus = [BoardEmulator(TABLE, PERIOD).start()]
