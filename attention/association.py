@@ -146,6 +146,20 @@ def gate_threshold(probability: float, dof: int) -> float:
     return float(chi2.ppf(probability, dof))
 
 
+def bearing_range_jacobians(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """d(azimuth, elevation, range) / d(x, y, z) of points at offsets (dx, dy, dz) (K,) each
+    from their camera: (K, 3, 3), with the horizontal distance and the range (K,)."""
+    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    rxy = np.sqrt(rxy2)
+    r2 = rxy2 + dz * dz
+    rng = np.sqrt(r2)
+    h = np.array((-dy / rxy2, dx / rxy2, np.zeros(dx.size),
+                  -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
+                  dx / rng, dy / rng, dz / rng)).T.reshape(-1, 3, 3)
+    return h, rxy, rng
+
+
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
                 z: np.ndarray, r: np.ndarray, max_gate: float = math.inf
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -176,14 +190,7 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     if ii.size == 0:
         return out[0], out[1], out[2]
     dx, dy, dz = (positions_m[ii] - origins_m[jj]).T  # (K,) each
-    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    rxy = np.sqrt(rxy2)
-    r2 = rxy2 + dz * dz
-    rng = np.sqrt(r2)
-    zero = np.zeros(ii.size)
-    h = np.array((-dy / rxy2, dx / rxy2, zero,
-                  -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
-                  dx / rng, dy / rng, dz / rng)).T.reshape(-1, 3, 3)
+    h, rxy, rng = bearing_range_jacobians(dx, dy, dz)
     s = h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]
     y0, y1 = (np.array((z[jj, 0] - np.arctan2(dy, dx), z[jj, 1] - np.arctan2(dz, rxy)))
               + math.pi) % (2.0 * math.pi) - math.pi

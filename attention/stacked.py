@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from attention.association import Pairing
+from attention.association import Pairing, bearing_range_jacobians
 from attention.track import (
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
@@ -124,14 +124,8 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
 def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
     """``face_jacobian`` for stacked states (N, 6) and origins (N, 3): (N, 3, 6)."""
     dx, dy, dz = x[:, 0] - origin_m[:, 0], x[:, 1] - origin_m[:, 1], x[:, 2] - origin_m[:, 2]
-    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    rxy = np.sqrt(rxy2)
-    r2 = rxy2 + dz * dz
-    r = np.sqrt(r2)
     h = np.zeros((len(x), 3, 6))
-    h[:, :, :3] = np.array((-dy / rxy2, dx / rxy2, np.zeros(len(x)),
-                            -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
-                            dx / r, dy / r, dz / r)).T.reshape(-1, 3, 3)
+    h[:, :, :3] = bearing_range_jacobians(dx, dy, dz)[0]
     return h
 
 

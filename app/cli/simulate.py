@@ -129,6 +129,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     if duration <= 0:
         raise UserError("--duration must be positive")
     world = World(spec, repeat=duration > spec.duration_s)  # longer runs play it again
+    exhibits = world.exhibits(cfg.exhibits)
     out = out_dir(args.out)
     sinks: list = []
     video = None
@@ -138,8 +139,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         sinks.append(QueuedSink(video, "video", capacity=3))  # 2.7 MB a record
     if args.record:
         sinks.append(log_sink(args.record, args.config, "virtual", view=view.log_encoder(
-            cfg, truth=world.people_at, exhibits=world.exhibits(cfg.exhibits))))
-    sinks += view.sinks(args, cfg, truth=world.people_at, exhibits=world.exhibits(cfg.exhibits))
+            cfg, truth=world.people_at, exhibits=exhibits)))
+    sinks += view.sinks(args, cfg, truth=world.people_at, exhibits=exhibits)
     cfg = ros2.configured(args, cfg)
     node = None
     if cfg.ros2.enabled:
@@ -180,7 +181,6 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
                    speech_turns(spec, duration, world.repeat, sim.audio))
     sim.audio.release()  # the plots need the room's voices and reverberation no more
     files = [write_json(out / "summary.json", data)]
-    exhibits = world.exhibits(cfg.exhibits)
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,
                                (spec.room.depth_m, spec.room.width_m),
                                pointing=sim.log.pointing))

@@ -214,10 +214,13 @@ class Agent:
             self.sinks.put(decision_msg(t_s, decision))
         if self.sinks.wants(DecisionRecord):
             self.sinks.put(DecisionRecord(t_s, decision))
-        if self.sinks.wants(TracksMsg):
-            self.sinks.put(tracks_msg(t_s, self.pipeline.persons(t_s)))
-        if self.sinks.wants(PersonsRecord):
-            self.sinks.put(PersonsRecord(t_s, tuple(self.pipeline.persons(t_s))))
+        tracks, persons = self.sinks.wants(TracksMsg), self.sinks.wants(PersonsRecord)
+        if tracks or persons:  # the belief's people, looked up once for the log and the view
+            people = tuple(self.pipeline.persons(t_s))
+            if tracks:
+                self.sinks.put(tracks_msg(t_s, people))
+            if persons:
+                self.sinks.put(PersonsRecord(t_s, people))
         if decision.utterance is not None and self.speak is not None:
             self.speak(t_s, decision.utterance.text)
         return decision

@@ -116,8 +116,7 @@ def feed_log(agent: Agent, reader, workers: int = 2,
              pace: Callable[[float], None] | None = None) -> tuple[float, float]:
     """Feed a robot log to ``agent`` in log-time order (each message when ``pace`` lets it
     go, if given), with the head pose it recorded, and each JointsMsg to ``joints``; returns
-    (start, end) of the log in seconds (a live log's
-    clock starts anywhere)."""
+    (start, end) of the log in seconds (a live log's clock starts anywhere)."""
     fs = agent.cfg.microphones.sample_rate_hz
     start: float | None = None
     end = 0.0

@@ -181,7 +181,8 @@ class RecorderSink:
     order it came; with ``view`` (an app.view.encoder.ViewEncoder) also the live view's
     channels, so Foxglove shows a log as it shows the live view."""
 
-    takes: tuple[type, ...] = (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)
+    logged: tuple[type, ...] = (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)
+    takes = logged
 
     def __init__(self, writer: Any, view: Any = None) -> None:  # an app.logs.writer.LogWriter
         self.writer = writer
@@ -190,7 +191,7 @@ class RecorderSink:
             self.takes = tuple(dict.fromkeys(self.takes + tuple(view.takes)))
 
     def put(self, record: Record) -> None:
-        if isinstance(record, (JointsMsg, TracksMsg, DecisionMsg, ImageMsg, AudioMsg)):
+        if isinstance(record, self.logged):
             self.writer.write(record)
         if self.view is not None:
             for msg in self.view.messages(record):

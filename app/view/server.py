@@ -12,7 +12,7 @@ from typing import Any
 
 from app.logs.messages import stamp_ns
 from app.runtime.sinks import QueuedSink, Record
-from app.view.encoder import TAKES, ViewEncoder
+from app.view.encoder import ViewEncoder
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -35,8 +35,6 @@ class ViewSink:
     run). ``port`` 0 picks a free one (``port`` after). A port that cannot be served is the
     user's error, in one line."""
 
-    takes = TAKES
-
     def __init__(self, encoder: ViewEncoder, host: str = DEFAULT_HOST,
                  port: int = DEFAULT_PORT, backlog: int = CLIENT_BACKLOG) -> None:
         import foxglove
@@ -44,6 +42,7 @@ class ViewSink:
         from app.errors import UserError
 
         self.encoder = encoder
+        self.takes = encoder.takes  # the records the encoder turns into messages
         self.context = foxglove.Context()
         try:
             self.server = foxglove.start_server(
