@@ -222,3 +222,27 @@ def test_run_serves_the_view_of_the_live_agent(media) -> None:  # noqa: F811
     joints = [m for _, m in got.messages.get("/joints", [])]
     assert len(joints) > 50 and all("commands_rad" in j for j in joints)
     assert got.messages.get("/scene")
+
+
+def test_replay_serves_a_log_at_its_rate(live, tmp_path: Path) -> None:
+    """``replay LOG --view --rate 2``: a viewer gets every channel of the log's replay, and
+    the replay is held to half the log's length at least (its stamps, paced)."""
+    import time
+
+    _, log, _ = live
+    port = free_port()
+    t0 = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "replay", str(log), "--no-video", "--out",
+         str(tmp_path / "r"), "--view", "--view-port", str(port), "--rate", "2"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        got = collect(port, until_s=400)
+    finally:
+        _, stderr = proc.communicate(timeout=400)
+    wall_s = time.monotonic() - t0
+    assert proc.returncode == 0, stderr
+    assert set(got.channels) == set(PROTOBUF) | set(JSON)
+    for topic in got.channels:
+        assert got.messages.get(topic), f"nothing on {topic}"
+    assert wall_s >= 4.0 / 2  # the simulated run's 4 s of log at 2x

@@ -145,6 +145,7 @@ def feed_log(agent: Agent, reader, workers: int = 2,
             if isinstance(msg.payload, JointsMsg):
                 agent.joints(msg.stamp_s, dict(zip(msg.payload.names,
                                                    msg.payload.positions_rad)))
+                agent.sinks.put(msg.payload)  # the recorded joints, e.g. for the live view
                 if joints is not None:
                     joints(msg.payload)
             elif msg.topic == "/audio":
