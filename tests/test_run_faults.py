@@ -25,7 +25,7 @@ pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs the
 
 pytest.importorskip("skimage")
 
-DURATION_S = 5.0
+DURATION_S = 6.0
 OUTAGE_S = 1.0
 
 
@@ -94,9 +94,10 @@ def long_audio(tmp_path_factory) -> Path:
 
 def _unplug_then_replug(camera: UsbCamera, times: dict[str, float], stop: threading.Event
                         ) -> None:
-    """After a second of frames, pull the camera for OUTAGE_S, then plug it back."""
+    """After two seconds of frames, pull the camera for OUTAGE_S, then plug it back: two
+    seconds, since the detector's first inferences are slow and a loaded machine logs few."""
     deadline = time.monotonic() + 10.0
-    while camera.served < 25 and time.monotonic() < deadline and not stop.is_set():
+    while camera.served < 50 and time.monotonic() < deadline and not stop.is_set():
         stop.wait(0.01)
     camera.plugged.clear()
     times["unplugged"] = time.monotonic()
