@@ -30,6 +30,7 @@ NEW_PERSON_S = 2.0
 IN_VIEW_S = 0.5
 NEGLECT_CAP_S = 10.0
 VOICING_S = 0.3  # a speaker heard this recently is speaking now, not just in the hold after
+STAMP_TOLERANCE_S = 1e-6  # block stamps are sums of floats: 16.49 - 16.39 < 0.1
 
 
 class PersonLike(Protocol):
@@ -169,7 +170,8 @@ class Arbiter:
                 or [q for q in speakers if not q.unseen_speaker] or speakers)
 
         def onset(q: PersonLike) -> float:
-            established = q.last_voice_s - q.voice_onset_s >= self.p.speaker_confirm_s
+            lasted = q.last_voice_s - q.voice_onset_s + STAMP_TOLERANCE_S
+            established = lasted >= self.p.speaker_confirm_s
             return q.voice_onset_s if established else -math.inf
 
         latest = max(pool, key=lambda q: (onset(q), self.importance(q, t_s)))

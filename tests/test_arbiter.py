@@ -219,6 +219,17 @@ def test_a_new_speaker_takes_the_gaze_at_once() -> None:
     assert all(d.gaze.track_id == 2 for t, d in steps if t > first)
 
 
+def test_a_new_speaker_takes_the_floor_when_stamps_summed_in_blocks_fall_short() -> None:
+    """Block stamps are sums of 20 ms: B's speech from 16.39 to 16.49 lasts a hair under
+    0.1 s in floats, and still counts as having lasted ``speaker_confirm_s``."""
+    arb = arbiter(glance_after_s=100.0, speaker_confirm_s=0.1)
+    run(arb, lambda t: [talking(A, 0.0, t), B], 0.0, 3.0)
+    onset, last = 16.38999999999974, 16.48999999999974  # two block centres of a run
+    assert last - onset < 0.1
+    d = arb.step(last + 0.02, [talking(A, 0.0, last), talking(B, onset, last)])
+    assert d.gaze.track_id == 2 and d.gaze.reason == "speaking"
+
+
 def test_an_unseen_voice_takes_the_floor_once_the_visible_speaker_has_stopped() -> None:
     """A's turn ended 0.2 s ago (A is still 'speaking' in the belief's hold): an unseen voice
     that begins now is heard, A is not, so the voice takes the gaze without waiting out the

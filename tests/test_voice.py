@@ -261,6 +261,59 @@ def test_the_pipeline_decides_at_once_when_a_new_speaker_may_take_the_floor() ->
     assert d.gaze.reason == "unseen speaker" and not pipe.urgent(first_urgent)
 
 
+class ScriptedVad:
+    """A voice activity detector that says voiced exactly inside ``voiced_s`` intervals of
+    block start times (a real room's VAD misses blocks where two voices overlap)."""
+
+    def __init__(self, voiced_s: tuple[tuple[float, float], ...]) -> None:
+        self.voiced_s = voiced_s
+        self.t = 0.0
+
+    def step(self, samples: np.ndarray):
+        from perception.vad import VadResult
+
+        voiced = any(a <= self.t + 1e-9 < b for a, b in self.voiced_s)
+        self.t += len(samples) / 16000
+        return VadResult(voiced, 0.5 if voiced else 0.0, 5.0, 120.0, 20.0, 0.5)
+
+
+def test_the_pipeline_asks_again_when_a_gap_held_the_new_speech_under_the_confirm_time(
+        ) -> None:
+    """The voice starts, pauses (unvoiced blocks) before it has lasted ``speaker_confirm_s``,
+    then goes on: its first block past the confirm time asks for a decision at once, not at
+    the next period, and the decision goes to the voice."""
+    from app.runtime.pipeline import Pipeline
+    from app.sim.world import PersonSpec, Room, World, WorldSpec
+    from app.sim.world_audio import WorldAudio
+    from perception.microphone import AudioBlock
+    from perception.sound_bearing import microphone_frame
+
+    spec = WorldSpec("w", 3.0, seed=1, people=(
+        PersonSpec("a", ((0.0, 1.0, 1.8, 1.6),), speaking=((0.5, 3.0),), voice_seed=3),),
+        room=Room(rt60_s=0.0, ambient_noise_db=None))
+    audio = WorldAudio(World(spec), CFG, seed=1)
+    pipe = Pipeline(CFG)
+    gap = (0.66, 0.8)
+    pipe.vad = ScriptedVad(((0.5, gap[0]), (gap[1], 3.0)))  # type: ignore[assignment]
+    origin, axis, _ = microphone_frame(CFG, LOOK_UP)
+    urgent = []
+    t = 0.0
+    while t < 1.2:
+        pipe.joints(t, LOOK_UP)
+        block = audio.block(t, 320, (origin, axis))
+        pipe.audio(AudioBlock(t, block, 16000))
+        t += BLOCK
+        if pipe.urgent(t):
+            urgent.append(t)
+            d = pipe.decide(t)
+    confirm = CFG.attention.arbiter.speaker_confirm_s
+    onset = max(p.voice_onset_s for p in pipe.persons(t))
+    assert onset < gap[0] < onset + confirm  # one run of speech, the gap before its confirm
+    after_gap = [u for u in urgent if u > gap[1]]
+    assert after_gap and after_gap[0] <= gap[1] + 2 * BLOCK + 1e-9
+    assert d.gaze.reason == "unseen speaker"
+
+
 def test_a_face_seen_talking_is_speaking_too_while_another_voice_fills_the_direction() -> None:
     """Anna talks (the direction is hers); ben's mouth is seen moving clearly: ben is
     speaking too, from his first such block, without his cone; a still face is not."""

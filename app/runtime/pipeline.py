@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from attention.arbiter import Arbiter
+from attention.arbiter import STAMP_TOLERANCE_S, Arbiter
 from attention.belief import Belief, PersonEstimate
 from attention.records import Decision
 from attention.visibility import camera_view
@@ -22,6 +22,8 @@ from perception.measurements import FaceMeasurement, FrameResult, SoundMeasureme
 from perception.microphone import AudioBlock
 from perception.sound_bearing import axis_turn_rad, sound_measurement
 from perception.vad import VoiceActivityDetector
+
+FLOOR_WATCH_S = 0.5  # after a voice onset, its blocks this long ask for a decision
 
 
 @dataclass
@@ -54,6 +56,7 @@ class Pipeline:
         self.new_person = False  # a track was confirmed since the last decision
         self._onsets = 0  # runs of speech the belief has started
         self._floor_due_s = math.inf  # a new speaker may take the floor from then on
+        self._onset_s = -math.inf  # the last run of speech the belief started
 
     def joints(self, stamp_s: float, angles: GazeAngles) -> None:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
@@ -97,10 +100,16 @@ class Pipeline:
                 est.confidence, True, angles)
             self.belief.update_sound(self.sound)
             onsets = self.belief.counts["voice_onsets"]
+            confirm = self.cfg.attention.arbiter.speaker_confirm_s
+            end_s = block.centre_s + block.duration_s
             if onsets > self._onsets:  # someone began to speak: the floor may change soon
                 self._onsets = onsets
-                self._floor_due_s = min(self._floor_due_s, block.centre_s + block.duration_s
-                                        + self.cfg.attention.arbiter.speaker_confirm_s)
+                self._onset_s = block.centre_s
+                self._floor_due_s = min(self._floor_due_s, end_s + confirm)
+            elif confirm <= block.centre_s - self._onset_s + STAMP_TOLERANCE_S <= FLOOR_WATCH_S:
+                # a gap in the voice may have held the new speech under ``confirm`` at the
+                # due time: each block of it that follows asks again
+                self._floor_due_s = min(self._floor_due_s, end_s)
         return vad.voiced
 
     def urgent(self, t_s: float) -> bool:
