@@ -20,7 +20,9 @@ power spectra of both channels averaged:
    best candidate jumps. A block is voiced when it is above the floor by ``snr_min_db`` and
    its harmonic z-score reaches ``harmonic_min_z`` with the previous block's pitch within 10 %
    (or twice that alone). ``hangover_blocks`` after a voiced block stay voiced while the level
-   stays above half the SNR threshold (consonants, decays).
+   stays above half the SNR threshold (consonants, decays), and up to ``sustain_blocks``
+   while it stays twice the threshold over the floor with 0.6 of the harmonic z-score: two
+   voices at once blur each other's comb and pitch track, and a voice goes on through that.
 5. **Syllable-rate modulation**: the share of 2-8 Hz in the fluctuation of the speech-band
    level over the last second, reported as ``VadResult.modulation`` (a cue, not a gate).
 """
@@ -73,7 +75,7 @@ class VoiceActivityDetector:
     def __init__(self, sample_rate_hz: int, block_s: float = 0.02, frame_s: float = 0.04,
                  floor_window_s: float = 1.5, stationary_s: float = 0.4,
                  harmonic_min_z: float = 2.5, snr_min_db: float = 4.0,
-                 hangover_blocks: int = 3) -> None:
+                 hangover_blocks: int = 3, sustain_blocks: int = 15) -> None:
         if sample_rate_hz < 8000:
             raise ValueError("voice activity needs a sample rate of at least 8 kHz")
         self.fs = int(sample_rate_hz)
@@ -82,6 +84,7 @@ class VoiceActivityDetector:
         self.harmonic_min_z = harmonic_min_z
         self.snr_min_db = snr_min_db
         self.hangover_blocks = hangover_blocks
+        self.sustain_blocks = sustain_blocks
         self.window = np.hanning(self.frame)
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
         self._speech = (freqs >= 300.0) & (freqs <= 3400.0)
@@ -111,6 +114,7 @@ class VoiceActivityDetector:
         self._level_db: deque[float] = deque(maxlen=self._mod_len)
         self._prev = (0.0, 0.0)
         self._since_voiced = 10**9
+        self._last_voiced = False
 
     def _push(self, samples: np.ndarray) -> None:
         x = np.asarray(samples, dtype=float)
@@ -184,9 +188,15 @@ class VoiceActivityDetector:
                   and abs(np.log(pitch / prev_pitch)) < _PITCH_STEP)
         core = snr_db >= self.snr_min_db and (
             (z >= self.harmonic_min_z and steady) or z >= 2.0 * self.harmonic_min_z)
+        # a voice goes on while it stays well over the floor with some comb left: two
+        # overlapping voices blur each other's comb and pitch track
+        sustained = (self._last_voiced and self._since_voiced < self.sustain_blocks
+                     and snr_db >= 2.0 * self.snr_min_db
+                     and z >= 0.6 * self.harmonic_min_z)
         self._since_voiced = 0 if core else self._since_voiced + 1
-        voiced = core or (self._since_voiced <= self.hangover_blocks
-                          and snr_db >= 0.5 * self.snr_min_db)
+        voiced = core or sustained or (self._since_voiced <= self.hangover_blocks
+                                       and snr_db >= 0.5 * self.snr_min_db)
+        self._last_voiced = voiced
         score = 0.0
         if voiced:
             score = float((1.0 - np.exp(-max(z, 0.0) / self.harmonic_min_z))

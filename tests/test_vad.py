@@ -104,3 +104,40 @@ def test_espeak_speech_is_voice(tmp_path) -> None:
     loud = level > level.max() - 20.0
     assert not voiced[: lead // BLOCK - 2].any()
     assert voiced[lead // BLOCK:][: loud.size][loud[: voiced.size - lead // BLOCK]].mean() >= 0.7
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_two_voices_at_once_in_a_room_stay_voice() -> None:
+    """Three people taking turns with overlaps (espeak-ng's voices, RT60 0.4 s, 20 dB SNR):
+    where two talk at once their combs blur each other, and the voice goes on through that
+    (more blocks voiced than without ``sustain_blocks``), while the room's quiet stays
+    unvoiced."""
+    from app.bench.av import scene_world
+    from app.sim.scenarios import LOOK_UP
+    from app.sim.voices import speech_turns
+    from app.sim.world import World
+    from app.sim.world_audio import WorldAudio
+    from config import load_config
+    from perception.sound_bearing import microphone_frame
+
+    cfg = load_config()
+    spec = scene_world("trio", 0.4, 20.0, 1, "espeak")
+    audio = WorldAudio(World(spec), cfg, 1)
+    origin, axis, _ = microphone_frame(cfg, LOOK_UP)
+    blocks = int(spec.duration_s / 0.02) - 1
+    x = np.concatenate([audio.block(b * 0.02, BLOCK, (origin, axis)) for b in range(blocks)])
+    centre_s = 0.02 * np.arange(blocks) + 0.01
+    turns = speech_turns(spec, spec.duration_s, repeat=False, audio=audio)
+    talking = sum(((centre_s >= a) & (centre_s < b)).astype(int) for _, a, b in turns)
+    both = talking >= 2
+    quiet = np.ones(blocks, dtype=bool)  # no turn within 0.3 s: the room's noise alone
+    for _, a, b in turns:
+        quiet &= (centre_s < a - 0.3) | (centre_s > b + 0.3)
+    sustained = np.array([r.voiced for r in voice_activity(x, FS)])
+    plain = np.array([r.voiced for r in voice_activity(x, FS, sustain_blocks=0)])
+    assert both.sum() >= 30 and quiet.sum() >= 50
+    assert sustained[plain].all()  # sustaining only adds blocks
+    assert sustained[both].mean() >= plain[both].mean() + 0.1  # measured 0.59 -> 0.82
+    one = talking == 1
+    assert sustained[one].mean() > plain[one].mean()
+    assert sustained[quiet].mean() <= 0.02
