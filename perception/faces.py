@@ -139,9 +139,9 @@ def _onnx_session(path: Path, score_threshold: float, nms_threshold: float,
         return YuNetSession(path, score_threshold, nms_threshold, top_k)
     except ModuleNotFoundError as exc:
         raise DetectorError(f"YuNet on onnxruntime: the {exc.name} package is not installed "
-                            "(pip install onnxruntime onnx), or set faces.backend: opencv"
+                            "(pip install onnxruntime), or set faces.backend: opencv"
                             ) from None
-    except Exception as exc:  # onnx's and onnxruntime's load errors share no base class
+    except Exception as exc:  # the model parser's and onnxruntime's errors share no base
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DetectorError(f"YuNet model {path}: cannot be loaded ({first})") from None
 

@@ -2,7 +2,8 @@
 faster on one core than OpenCV's DNN, which is most of the cost of replay.
 
 The 2023mar model declares a fixed 640x640 input, but its graph only reshapes to (1, -1, k)
-and resizes by scale factors, so the declared sizes are made symbolic when loading; the image
+and resizes by scale factors, so the declared sizes are made symbolic when loading (in the
+protobuf's bytes, without the ``onnx`` package); the image
 is then padded to a multiple of 32 as OpenCV does. Decoding follows OpenCV's
 ``FaceDetectorYNImpl::postProcess``: score = sqrt(cls * obj), box centre and log-size per
 anchor cell at strides 8, 16 and 32, then OpenCV's own ``NMSBoxes`` on integer boxes.
@@ -10,6 +11,7 @@ anchor cell at strides 8, 16 and 32, then OpenCV's own ``NMSBoxes`` on integer b
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
 
@@ -20,19 +22,103 @@ STRIDES = (8, 16, 32)
 DIVISOR = 32  # the network halves the image five times
 
 
+# field numbers of onnx.proto3 on the path to the graph's declared shapes
+_MODEL_GRAPH = 7  # ModelProto.graph
+_GRAPH_INPUT, _GRAPH_OUTPUT, _GRAPH_VALUE_INFO = 11, 12, 13  # GraphProto
+_VALUE_TYPE, _TYPE_TENSOR, _TENSOR_SHAPE, _SHAPE_DIM = 2, 1, 2, 1  # ValueInfo ... Dimension
+_DIM_PARAM = 2  # TensorShapeProto.Dimension.dim_param (a oneof with dim_value, 1)
+_LEN = 2  # the wire type of a length-delimited field
+
+
+def _varint(data: bytes, i: int) -> tuple[int, int]:
+    """The varint at ``data[i:]`` and the index after it."""
+    value = shift = 0
+    while True:
+        b = data[i]
+        value |= (b & 0x7F) << shift
+        i += 1
+        if b < 0x80:
+            return value, i
+        shift += 7
+
+
+def _enc_varint(value: int) -> bytes:
+    """``value`` (>= 0) as a protobuf varint."""
+    out = bytearray()
+    while value >= 0x80:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _fields(data: bytes) -> list[tuple[int, int, bytes, bytes]]:
+    """The top-level fields of a protobuf message: (number, wire type, the whole field's
+    bytes, the payload of a length-delimited field or b"")."""
+    out, i = [], 0
+    while i < len(data):
+        start = i
+        key, i = _varint(data, i)
+        number, wire = key >> 3, key & 7
+        payload = b""
+        if wire == 0:
+            _, i = _varint(data, i)
+        elif wire == 1:
+            i += 8
+        elif wire == 5:
+            i += 4
+        elif wire == _LEN:
+            n, i = _varint(data, i)
+            payload, i = data[i:i + n], i + n
+        else:
+            raise ValueError(f"protobuf wire type {wire} (groups) is not handled")
+        out.append((number, wire, data[start:i], payload))
+    return out
+
+
+def _field(number: int, payload: bytes) -> bytes:
+    """A length-delimited field ``number`` holding ``payload``."""
+    return _enc_varint(number << 3 | _LEN) + _enc_varint(len(payload)) + payload
+
+
+def _edit(data: bytes, number: int, change: Callable[[int, bytes], bytes | None]) -> bytes:
+    """``data`` with each length-delimited field ``number`` replaced by ``change(k,
+    payload)`` (k: its occurrence), or dropped where that gives None; the rest as it was."""
+    out, k = [], 0
+    for num, wire, raw, payload in _fields(data):
+        if num == number and wire == _LEN:
+            new = change(k, payload)
+            k += 1
+            if new is not None:
+                out.append(_field(num, new))
+        else:
+            out.append(raw)
+    return b"".join(out)
+
+
+def _symbolic(value_info: bytes, params: dict[int, str]) -> bytes:
+    """A ValueInfoProto of a tensor with its dimensions ``params`` (index -> name) symbolic."""
+    def dim(k: int, d: bytes) -> bytes:
+        if k not in params:
+            return d
+        rest = b"".join(raw for num, _, raw, _ in _fields(d) if num > _DIM_PARAM)
+        return _field(_DIM_PARAM, params[k].encode()) + rest  # dim_value goes (oneof)
+    return _edit(value_info, _VALUE_TYPE, lambda _, t: _edit(
+        t, _TYPE_TENSOR, lambda _, tt: _edit(
+            tt, _TENSOR_SHAPE, lambda _, s: _edit(s, _SHAPE_DIM, dim))))
+
+
 @lru_cache(maxsize=4)
 def dynamic_model_bytes(path: str) -> bytes:
-    """The model at ``path`` with its input and output sizes made symbolic."""
-    import onnx
-
-    model = onnx.load(path)
-    graph = model.graph
-    dims = graph.input[0].type.tensor_type.shape.dim
-    dims[2].dim_param, dims[3].dim_param = "height", "width"
-    for out in graph.output:
-        out.type.tensor_type.shape.dim[1].dim_param = "anchors"
-    del graph.value_info[:]  # inferred for 640x640; onnxruntime infers them again
-    return model.SerializeToString()
+    """The model at ``path`` with its input and output sizes made symbolic, edited in the
+    protobuf's wire format (importing ``onnx`` for it costs 14 MiB of the process)."""
+    def graph(_: int, g: bytes) -> bytes:
+        g = _edit(g, _GRAPH_INPUT, lambda k, v: _symbolic(v, {2: "height", 3: "width"})
+                  if k == 0 else v)
+        g = _edit(g, _GRAPH_OUTPUT, lambda _, v: _symbolic(v, {1: "anchors"}))
+        # inferred for 640x640; onnxruntime infers them again
+        return _edit(g, _GRAPH_VALUE_INFO, lambda _, v: None)
+    return _edit(Path(path).read_bytes(), _MODEL_GRAPH, graph)
 
 
 def padded(size_px: int) -> int:

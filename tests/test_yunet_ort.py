@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -10,8 +12,8 @@ import pytest
 
 from app.bench.detect import _photo, placed_face
 from config import RobotConfig
-from perception.faces import DetectorError, YuNetDetector, make_detector
-from perception.yunet_ort import blob, decode, padded
+from perception.faces import DetectorError, YuNetDetector, default_yunet_model, make_detector
+from perception.yunet_ort import blob, decode, dynamic_model_bytes, padded
 
 pytest.importorskip("skimage")
 
@@ -97,3 +99,23 @@ def test_a_model_file_onnxruntime_cannot_load_is_named(cfg: RobotConfig, tmp_pat
 def test_opencv_backend_still_runs_on_a_blank_frame(cfg: RobotConfig) -> None:
     _, cv = _pairs(cfg, "narrow")
     assert cv.detect(np.zeros((582, 765, 3), np.uint8)) == []
+
+
+def test_the_symbolic_model_is_the_one_onnx_writes() -> None:
+    onnx = pytest.importorskip("onnx")
+    model = onnx.load(str(default_yunet_model()))
+    graph = model.graph
+    dims = graph.input[0].type.tensor_type.shape.dim
+    dims[2].dim_param, dims[3].dim_param = "height", "width"
+    for out in graph.output:
+        out.type.tensor_type.shape.dim[1].dim_param = "anchors"
+    del graph.value_info[:]
+    assert dynamic_model_bytes(str(default_yunet_model())) == model.SerializeToString()
+
+
+def test_a_session_does_not_import_onnx() -> None:
+    code = ("import sys; from perception.faces import default_yunet_model; "
+            "from perception.yunet_ort import YuNetSession; "
+            "YuNetSession(default_yunet_model(), 0.7, 0.3, 50); "
+            "assert 'onnx' not in sys.modules and 'onnxruntime' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
