@@ -124,3 +124,15 @@ def test_a_recorded_run_holds_every_cycle_the_merged_config_and_the_pointing(
     decisions = [m.payload for m in messages if isinstance(m.payload, DecisionMsg)]
     explaining = [d for d in decisions if d.pointing is not None]
     assert explaining and any(d.utterance for d in explaining)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")
+def test_release_memory_gives_the_heaps_holes_back() -> None:
+    from app.cli.simulate import release_memory, rss_kib
+
+    blocks = [bytes(20000) for _ in range(2000)]  # 40 MB on the C heap, below mmap's size
+    del blocks[::2]  # 20 MB of holes between the blocks still held
+    before = rss_kib()
+    release_memory()
+    assert before - rss_kib() > 8 * 1024
+    assert len(blocks) == 1000

@@ -4,6 +4,8 @@ emulator behind a real pty; writes the annotated video, plots and ``summary.json
 from __future__ import annotations
 
 import argparse
+import ctypes
+import gc
 import json
 import resource
 import signal
@@ -43,6 +45,18 @@ def rss_kib() -> int:
         return pages * resource.getpagesize() // 1024
     except (OSError, ValueError, IndexError):
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def release_memory() -> None:
+    """Collect garbage and hand the C heap's free pages back (glibc's ``malloc_trim``), so
+    that the plots made after the run do not add to what the run left resident."""
+    gc.collect()
+    try:
+        trim = ctypes.CDLL(None).malloc_trim  # the process's own symbols: glibc's, if any
+    except (OSError, AttributeError):  # not glibc
+        return
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    trim(0)
 
 
 class Progress:
@@ -180,6 +194,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
                    speech_turns(spec, duration, world.repeat, sim.audio))
     sim.audio.release()  # the plots need the room's voices and reverberation no more
+    release_memory()
     files = [write_json(out / "summary.json", data)]
     files.append(plot_top_view(out / "top_view.png", sim.log.truth_frames, exhibits,
                                (spec.room.depth_m, spec.room.width_m),
