@@ -9,7 +9,7 @@ import argparse
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from app.view.server import DEFAULT_HOST, DEFAULT_PORT
+from app.view import DEFAULT_HOST, DEFAULT_PORT
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

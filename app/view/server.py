@@ -12,10 +12,9 @@ from typing import Any
 
 from app.logs.messages import stamp_ns
 from app.runtime.sinks import QueuedSink, Record
+from app.view import DEFAULT_HOST, DEFAULT_PORT
 from app.view.encoder import ViewEncoder
 
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8765
 CLIENT_BACKLOG = 32  # messages buffered per viewer before its oldest are dropped
 QUEUE_CAPACITY = 64  # records waiting for the encoder before new ones are dropped
 
