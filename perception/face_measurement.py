@@ -124,15 +124,18 @@ class FacePerception:
         dets = self.detector.detect(frame.image)
         return dets, self.measurements(frame, dets)
 
-    def measurements(self, frame: Frame, dets: list[Detection]) -> list[FaceMeasurement]:
+    def measurements(self, frame: Frame, dets: list[Detection],
+                     activity: list[float | None] | None = None) -> list[FaceMeasurement]:
         """``dets`` found in ``frame`` (here or on a detector pool) as measurements; frames
         must come in the order of their stamps, as the mouth tracker compares each face with
-        its last frame."""
+        its last frame. ``activity``: the mouth scores found elsewhere (a replay's detector
+        process), instead of this camera's tracker."""
         pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
-        motion = (None if self._rotation is None
-                  else rotation_homography(self.model, self._rotation, pose.rotation))
+        if activity is None:
+            motion = (None if self._rotation is None
+                      else rotation_homography(self.model, self._rotation, pose.rotation))
+            activity = self.mouths.update(frame.stamp_s, frame.image, dets, motion)
         self._rotation = pose.rotation
-        activity = self.mouths.update(frame.stamp_s, frame.image, dets, motion)
         if not dets:
             return []
         out = [measure(d, self.model, pose.rotation, pose.position_m, self.cfg.faces,

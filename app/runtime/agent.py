@@ -182,13 +182,14 @@ class Agent:
             self.sinks.put(SoundRecord(self.pipeline.sound.stamp_s, self.pipeline.sound))
         return voiced
 
-    def frames(self, stamp_s: float, frames: list[Frame],
-               detections: list[list[Detection]]) -> list[FrameResult]:
-        """The cameras' frames taken together at about ``stamp_s``, with their faces."""
+    def frames(self, stamp_s: float, frames: list[Frame], detections: list[list[Detection]],
+               activity: list[list[float | None]] | None = None) -> list[FrameResult]:
+        """The cameras' frames taken together at about ``stamp_s``, with their faces (and
+        their mouth scores, if found with them)."""
         if self.sinks.wants(ImageMsg):
             for f in frames:
                 self.sinks.put(ImageMsg(f.camera, f.stamp_s, f.image))
-        results = self.pipeline.frames(stamp_s, frames, detections)
+        results = self.pipeline.frames(stamp_s, frames, detections, activity)
         if self.sinks.wants(FramesRecord):  # the tracks are looked up only for the video
             tracks = {p.track_id: p.position_m for p in self.pipeline.persons(stamp_s)}
             self.sinks.put(FramesRecord(stamp_s, tuple(results), self.pipeline.decision,

@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from app.logs.messages import JointsMsg
+import numpy as np
+
+from app.logs.messages import ImageMsg, JointsMsg
 from app.runtime.agent import Agent
-from app.runtime.sinks import Sink
+from app.runtime.detect_procs import DetectorProcesses, Motion, Result
+from app.runtime.sinks import FramesRecord, Sink
 from attention.metrics import attention_share
 from config import RobotConfig
 from gaze.kinematics import GazeAngles
@@ -111,28 +115,71 @@ def detected(reader, pool: DetectorPool, lookahead: int = 40
         yield LogMessage(msg.topic, msg.stamp_s, image), dets
 
 
+def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int = 40
+              ) -> Iterator[tuple[Any, Result | None]]:
+    """As ``detected``, on detector processes that also score the mouths (the camera's
+    rotation from the joints read so far, as the pipeline will have them); the images are
+    not decoded here (an empty array stands for them)."""
+    from app.logs.writer import LogMessage
+
+    def submit(msg: LogMessage):
+        if isinstance(msg.payload, JointsMsg):
+            motion.joints(msg.stamp_s, dict(zip(msg.payload.names, msg.payload.positions_rad)))
+        if not msg.topic.startswith("/camera/") or not msg.topic.endswith("/image"):
+            return None
+        camera = msg.topic.split("/")[2]
+        return procs.submit(camera, msg.stamp_s, msg.payload,
+                            motion.homography(camera, msg.stamp_s))
+
+    for msg, fut in ahead(reader.messages(decode_images=False), submit, lookahead):
+        if fut is None:
+            yield msg, None
+            continue
+        try:
+            result = fut.result()
+        except ValueError as exc:
+            reader.mark_damage(msg.topic, msg.stamp_s, exc)
+            return
+        yield LogMessage(msg.topic, msg.stamp_s, _NO_IMAGE), result
+
+
+_NO_IMAGE = np.zeros((0, 0, 3), np.uint8)  # a frame's image that nothing downstream reads
+
+
 def feed_log(agent: Agent, reader, workers: int = 2,
              joints: Callable[[JointsMsg], None] | None = None,
              pace: Callable[[float], None] | None = None) -> tuple[float, float]:
     """Feed a robot log to ``agent`` in log-time order (each message when ``pace`` lets it
     go, if given), with the head pose it recorded, and each JointsMsg to ``joints``; returns
-    (start, end) of the log in seconds (a live log's clock starts anywhere)."""
+    (start, end) of the log in seconds (a live log's clock starts anywhere). Without a sink
+    for the images, faces and mouths are found on processes (``DetectorProcesses``), else
+    on threads; the result is the same."""
     fs = agent.cfg.microphones.sample_rate_hz
     start: float | None = None
     end = 0.0
     batch: list[Frame] = []
     found: list[list] = []
+    scores: list[list] = []
 
     def flush() -> None:
         if batch:
-            agent.frames(batch[0].stamp_s, list(batch), list(found))
+            agent.frames(batch[0].stamp_s, list(batch), list(found),
+                         list(scores) if scores else None)
             agent.step(batch[0].stamp_s)  # as live: someone new, a new speaker, at once
             batch.clear()
             found.clear()
+            scores.clear()
 
-    every = agent.cfg.faces.full_frame_every
-    with single_threaded_opencv(), DetectorPool(agent.cfg, workers, every) as pool:
-        for msg, dets in detected(reader, pool):
+    with ExitStack() as stack:
+        if agent.sinks.wants(ImageMsg) or agent.sinks.wants(FramesRecord):
+            stack.enter_context(single_threaded_opencv())
+            pool = stack.enter_context(DetectorPool(agent.cfg, workers,
+                                                    agent.cfg.faces.full_frame_every))
+            messages: Iterator[tuple[Any, Any]] = detected(reader, pool)
+        else:
+            procs = stack.enter_context(DetectorProcesses(agent.cfg, workers))
+            messages = processed(reader, procs, Motion(agent.cfg, agent.pipeline.history.span_s))
+        for msg, dets in messages:
             if pace is not None:
                 pace(msg.stamp_s)
             if start is None:
@@ -154,7 +201,11 @@ def feed_log(agent: Agent, reader, workers: int = 2,
                 name = msg.topic.split("/")[2]
                 batch.append(Frame(name, msg.stamp_s,
                                    agent.pipeline.counts.frames + len(batch), msg.payload))
-                found.append(dets)
+                if isinstance(dets, tuple):  # from a process: the faces and mouth scores
+                    found.append(dets[0])
+                    scores.append(dets[1])
+                else:
+                    found.append(dets)
         flush()
     return (end if start is None else start), end
 

@@ -59,16 +59,18 @@ class Pipeline:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
         self.history.add(stamp_s, angles)
 
-    def frames(self, stamp_s: float, frames: list[Frame],
-               detections: list[list[Detection]]) -> list[FrameResult]:
+    def frames(self, stamp_s: float, frames: list[Frame], detections: list[list[Detection]],
+               activity: list[list[float | None]] | None = None) -> list[FrameResult]:
         """Frames of the cameras taken together at about ``stamp_s``, with the faces found in
-        each (one list per frame, on a DetectorPool)."""
+        each (one list per frame, on a DetectorPool) and, if found there too, their mouth
+        scores (``activity``, one list per frame)."""
         measurements: list[FaceMeasurement] = []
         results = []
         views = []
-        for frame, dets in zip(frames, detections, strict=True):
+        scores = activity if activity is not None else [None] * len(frames)
+        for frame, dets, act in zip(frames, detections, scores, strict=True):
             fp = self.cameras[frame.camera]
-            ms = fp.measurements(frame, dets)
+            ms = fp.measurements(frame, dets, act)
             results.append(FrameResult(frame, tuple(dets), tuple(ms)))
             measurements.extend(ms)
             views.append(camera_view(self.cfg, fp.camera, self.history.at(frame.stamp_s),

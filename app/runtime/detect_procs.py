@@ -1,0 +1,261 @@
+"""Face detection and mouth activity of a replay on worker processes, one per camera.
+
+Why processes: on threads the detector's Python and numpy work and the belief's contend for
+one GIL, which bounded replay to one core. Each process takes a camera's JPEGs (small to
+send), decodes them, detects (``perception.region_detection`` as the pool does) and follows
+the mouths (``perception.mouth_activity``), in the camera's frame order; only boxes and scores
+come back, so the outcome is the same as on the main thread's, on any number of processes.
+The camera's own rotation between frames, which the mouth tracker needs, comes with each
+frame from the log's joints (``Motion``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import threading
+import traceback
+from collections import deque
+from concurrent.futures import Future
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from config.schema import RobotConfig
+from gaze.kinematics import GazeAngles, camera_pose
+from perception.camera_model import CameraModel
+from perception.face_measurement import rotation_homography
+from perception.faces import Detection
+from perception.joint_history import JointHistory
+
+Result = tuple[list[Detection], list[float | None]]  # a frame's faces and their mouth scores
+
+
+class Motion:
+    """The camera rotations of a log's frames from a copy of the joint history the pipeline
+    keeps (the same readings in the same order), read ahead of the pipeline."""
+
+    def __init__(self, cfg: RobotConfig, span_s: float = 5.0) -> None:
+        from gaze.gaze_controller import GazeController
+
+        self.cfg = cfg
+        self._gaze = GazeController(cfg)
+        self.history = JointHistory(span_s=span_s)
+        self._models = {c.name: CameraModel.from_config(c) for c in cfg.cameras}
+        self._rotation: dict[str, np.ndarray] = {}
+
+    def joints(self, stamp_s: float, readings: dict[str, float]) -> None:
+        """A joint reading, as ``Agent.joints`` gives it to the pipeline."""
+        if all(a in readings for a in self._gaze.actuators):
+            self.history.add(stamp_s, self._gaze.angles_of(readings))
+
+    def homography(self, camera: str, stamp_s: float) -> np.ndarray | None:
+        """The homography of ``camera``'s rotation since its last frame (None at its first),
+        as ``FacePerception.measurements`` finds it."""
+        angles: GazeAngles = self.history.at(stamp_s)
+        rotation = camera_pose(self.cfg.kinematics, self.cfg.camera(camera), angles).rotation
+        before = self._rotation.get(camera)
+        self._rotation[camera] = rotation
+        return None if before is None else rotation_homography(self._models[camera], before,
+                                                               rotation)
+
+
+def _serve(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+    """A worker process: detectors and mouth trackers for ``cameras``; answers each frame in
+    order with ("ok", dets, scores), ("bad", message) for an image that does not decode, or
+    ("error", exception) and stops. Exits at once when told (nothing to flush)."""
+    try:
+        _answer(conn, cfg, cameras)
+    finally:
+        conn.close()
+        os._exit(0)
+
+
+def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+    import cv2
+
+    from perception import yunet_ort
+    from perception.faces import make_detector
+    from perception.mouth_activity import MouthTracker
+    from perception.region_detection import RegionDetector
+
+    cv2.setNumThreads(1)  # reproducible, and the processes share the cores
+    try:
+        models: dict[str, bytes] = conn.recv()  # YuNet as loaded, from the parent
+        convert = yunet_ort.dynamic_model_bytes  # (onnx takes seconds to import)
+        yunet_ort.dynamic_model_bytes = lambda path: models.get(path) or convert(path)
+        every = cfg.faces.full_frame_every
+        detectors = {}
+        for name in cameras:
+            base = make_detector(cfg.faces, cfg.camera(name))
+            detectors[name] = base if every <= 1 else RegionDetector(base, every)
+        mouths = {name: MouthTracker() for name in cameras}
+        conn.send(("ready", None))
+    except BaseException as exc:  # a model that does not load: said at the start
+        conn.send(("error", _picklable(exc)))
+        return
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        if job is None:
+            return
+        camera, stamp_s, kind, data, motion = job
+        try:
+            image = cv2.imdecode(data, cv2.IMREAD_COLOR) if kind == "jpeg" else data
+            if image is None:
+                conn.send(("bad", "JPEG does not decode"))
+                continue
+            dets = detectors[camera].detect(image)
+            conn.send(("ok", (dets, mouths[camera].update(stamp_s, image, dets, motion))))
+        except BaseException as exc:
+            conn.send(("error", _picklable(exc)))
+            return
+
+
+def _picklable(exc: BaseException) -> BaseException:
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:
+        return RuntimeError("".join(traceback.format_exception(exc)).strip())
+
+
+class _Worker:
+    """One process and the thread that hands its answers to the futures, in order."""
+
+    def __init__(self, ctx: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_serve, args=(child, cfg, cameras), daemon=True,
+                                   name="detect-" + "-".join(cameras))
+        self.process.start()
+        child.close()
+        self.pending: deque[Future] = deque()
+        self.lock = threading.Lock()
+        self.ready: Future = Future()
+        self.thread = threading.Thread(target=self._receive, daemon=True,
+                                       name=self.process.name)
+        self.thread.start()
+
+    def _receive(self) -> None:
+        try:
+            status, value = self.conn.recv()
+            if status != "ready":
+                self.ready.set_exception(value)
+                return
+            self.ready.set_result(None)
+            while True:
+                status, value = self.conn.recv()
+                with self.lock:
+                    fut = self.pending.popleft()
+                if status == "ok":
+                    fut.set_result(value)
+                elif status == "bad":
+                    fut.set_exception(ValueError(value))
+                else:
+                    fut.set_exception(value)
+                    break
+        except (EOFError, OSError):
+            pass
+        exc = RuntimeError(f"detector process {self.process.name} ended "
+                           f"(exit code {self.process.exitcode})")
+        if not self.ready.done():
+            self.ready.set_exception(exc)
+        with self.lock:
+            while self.pending:
+                fut = self.pending.popleft()
+                if not fut.done():
+                    fut.set_exception(exc)
+
+    def submit(self, job: tuple) -> Future:
+        fut: Future = Future()
+        with self.lock:
+            self.pending.append(fut)
+        try:
+            self.conn.send(job)
+        except (OSError, ValueError) as exc:
+            fut.set_exception(RuntimeError(f"detector process {self.process.name}: {exc}"))
+        return fut
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            self.conn.send(None)
+        self.process.join(timeout=10.0)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=5.0)
+        self.thread.join(timeout=5.0)
+        self.conn.close()
+
+
+def _models(cfg: RobotConfig) -> dict[str, bytes]:
+    """YuNet's model as onnxruntime loads it (``yunet_ort.dynamic_model_bytes``), by path,
+    converted once here (a model that does not convert is left to the worker to report)."""
+    if cfg.faces.detector != "yunet" or cfg.faces.backend != "onnxruntime":
+        return {}
+    from perception.faces import default_yunet_model
+    from perception.yunet_ort import dynamic_model_bytes
+
+    try:
+        path = str(Path(cfg.faces.model_path) if cfg.faces.model_path is not None
+                   else default_yunet_model())
+        return {path: dynamic_model_bytes(path)}
+    except Exception:
+        return {}
+
+
+class DetectorProcesses:
+    """``workers`` processes (at most one per camera; cameras share round robin when fewer),
+    each detecting and following the mouths of its cameras' frames in order."""
+
+    def __init__(self, cfg: RobotConfig, workers: int = 2) -> None:
+        names = [c.name for c in cfg.cameras]
+        n = max(1, min(workers, len(names)))
+        groups = [names[i::n] for i in range(n)]
+        ctx = mp.get_context("spawn")  # no fork of a process with threads running
+        self._workers: list[_Worker] = []
+        self._by_camera: dict[str, _Worker] = {}
+        try:
+            for group in groups:
+                worker = _Worker(ctx, cfg, group)
+                self._workers.append(worker)
+                self._by_camera.update({name: worker for name in group})
+            models = _models(cfg)  # while the workers import
+            for worker in self._workers:
+                worker.conn.send(models)
+            for worker in self._workers:  # a model that does not load fails here
+                worker.ready.result()
+        except BaseException:
+            self.close()
+            raise
+
+    def submit(self, camera: str, stamp_s: float, image: Any,
+               motion: np.ndarray | None) -> Future[Result]:
+        """Detect and score the faces of ``camera``'s next frame: ``image`` an
+        ``EncodedImage`` (its JPEG goes) or a BGR array."""
+        jpeg = getattr(image, "jpeg", None)
+        if jpeg is not None:
+            return self._by_camera[camera].submit((camera, stamp_s, "jpeg", jpeg, motion))
+        if not isinstance(image, np.ndarray):  # a bag's raw image: decoded here
+            try:
+                image = image.decode()
+            except ValueError as exc:
+                fut: Future[Result] = Future()
+                fut.set_exception(exc)
+                return fut
+        return self._by_camera[camera].submit((camera, stamp_s, "image", image, motion))
+
+    def close(self) -> None:
+        for worker in self._workers:
+            worker.close()
+
+    def __enter__(self) -> DetectorProcesses:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
