@@ -1,0 +1,70 @@
+"""A log's replay on detector processes decides as the replay on threads: the same summary and
+the same decisions and tracks, on one process or two; a worker that fails is reported."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from app.runtime.sinks import FramesRecord
+
+
+class _FramesSink:
+    """Takes the annotated frames, so the replay decodes its images on threads."""
+
+    takes = (FramesRecord,)
+
+    def put(self, record: object) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory) -> Path:
+    from app.runtime.sinks import log_sink
+    from app.sim.simulation import Simulation
+    from app.sim.world import World, load_world
+    from config import load_config
+
+    log = tmp_path_factory.mktemp("log") / "sim.mcap"
+    sim = Simulation(load_config(), World(load_world(None), repeat=True), seed=0,
+                     sinks=[log_sink(str(log), None, "virtual")])
+    sim.run(4.0)  # the head turns: the mouth tracker needs the camera's rotation
+    sim.agent.close()
+    return log
+
+
+def _replay(log: Path, out: Path, workers: int, sinks: list) -> tuple[dict, str, str]:
+    from app.logs.reader import LogReader
+    from app.runtime.offline import replay_log
+    from config import load_config
+
+    out.mkdir()
+    result = replay_log(load_config(), LogReader(log), out, video=False, workers=workers,
+                        sinks=sinks)
+    return (result, (out / "decisions.csv").read_text(), (out / "tracks.csv").read_text())
+
+
+def test_processes_give_the_threads_result(sim_log: Path, tmp_path: Path) -> None:
+    threads = _replay(sim_log, tmp_path / "threads", 2, [_FramesSink()])
+    two = _replay(sim_log, tmp_path / "two", 2, [])
+    one = _replay(sim_log, tmp_path / "one", 1, [])
+    assert threads[0]["frames"] > 150 and threads[0]["detections"] > 0
+    assert two == threads
+    assert one == threads
+
+
+def test_a_worker_that_cannot_load_its_model_is_reported(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from app.runtime.detect_procs import DetectorProcesses
+    from config import load_config
+    from perception.errors import DetectorError
+
+    cfg = load_config()
+    cfg = replace(cfg, faces=replace(cfg.faces, model_path=str(tmp_path / "none.onnx")))
+    with pytest.raises(DetectorError, match="none.onnx"):
+        DetectorProcesses(cfg, 2)
