@@ -171,11 +171,12 @@ class Agent:
         explains it at its next decision."""
         self.pipeline.arbiter.explain(exhibit)
 
-    def audio(self, block: AudioBlock) -> bool:
-        """One stereo block; returns whether it was voiced."""
+    def audio(self, block: AudioBlock, analysed: tuple[Any, Any] | None = None) -> bool:
+        """One stereo block (and its voice activity and direction, if found elsewhere:
+        ``Pipeline.audio``); returns whether it was voiced."""
         if self.sinks.wants(AudioMsg):
             self.sinks.put(AudioMsg(block.stamp_s, block.samples, block.sample_rate_hz))
-        voiced = self.pipeline.audio(block)
+        voiced = self.pipeline.audio(block, analysed)
         if self.sinks.wants(VoiceRecord):
             self.sinks.put(VoiceRecord(block.stamp_s, bool(voiced)))
         if voiced and self.pipeline.sound is not None and self.sinks.wants(SoundRecord):

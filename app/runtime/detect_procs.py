@@ -74,6 +74,8 @@ def _serve(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
 
 
 def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+    if not cameras:
+        return _hear(conn, cfg)
     import cv2
 
     from perception import yunet_ort
@@ -114,6 +116,29 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
         except BaseException as exc:
             conn.send(("error", _picklable(exc)))
             return
+
+
+def _hear(conn: Any, cfg: RobotConfig) -> None:
+    """The audio worker: each block's (VadResult, DoaEstimate), as the pipeline finds them."""
+    from app.runtime.pipeline import audio_analysers
+
+    conn.recv()  # no models
+    vad, doa = audio_analysers(cfg)
+    conn.send(("ready", None))
+    while (job := _job(conn)) is not None:
+        try:
+            result = vad.step(job)
+            conn.send(("ok", (result, doa.step(job, voiced=result.voiced))))
+        except BaseException as exc:
+            conn.send(("error", _picklable(exc)))
+            return
+
+
+def _job(conn: Any) -> Any:
+    try:
+        return conn.recv()
+    except EOFError:
+        return None
 
 
 def _picklable(exc: BaseException) -> BaseException:
@@ -211,12 +236,13 @@ def _models(cfg: RobotConfig) -> dict[str, bytes]:
 
 class DetectorProcesses:
     """``workers`` processes (at most one per camera; cameras share round robin when fewer),
-    each detecting and following the mouths of its cameras' frames in order."""
+    each detecting and following the mouths of its cameras' frames in order, and with
+    ``audio`` one more for the voice activity and direction of the audio blocks."""
 
-    def __init__(self, cfg: RobotConfig, workers: int = 2) -> None:
+    def __init__(self, cfg: RobotConfig, workers: int = 2, audio: bool = True) -> None:
         names = [c.name for c in cfg.cameras]
         n = max(1, min(workers, len(names)))
-        groups = [names[i::n] for i in range(n)]
+        groups = [names[i::n] for i in range(n)] + ([[]] if audio else [])
         ctx = mp.get_context("spawn")  # no fork of a process with threads running
         self._workers: list[_Worker] = []
         self._by_camera: dict[str, _Worker] = {}
@@ -249,6 +275,10 @@ class DetectorProcesses:
                 fut.set_exception(exc)
                 return fut
         return self._by_camera[camera].submit((camera, stamp_s, "image", image, motion))
+
+    def audio(self, samples: np.ndarray) -> Future[tuple[Any, Any]]:
+        """The next audio block's voice activity and direction (``Pipeline.audio``)."""
+        return self._workers[-1].submit(samples)
 
     def close(self) -> None:
         for worker in self._workers:

@@ -117,14 +117,17 @@ def detected(reader, pool: DetectorPool, lookahead: int = 40
 
 def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int = 40
               ) -> Iterator[tuple[Any, Result | None]]:
-    """As ``detected``, on detector processes that also score the mouths (the camera's
-    rotation from the joints read so far, as the pipeline will have them); the images are
-    not decoded here (an empty array stands for them)."""
+    """As ``detected``, on processes that also score the mouths (the camera's rotation from
+    the joints read so far, as the pipeline will have them) and analyse the audio blocks
+    (their result in place of the detections); images are not decoded here (an empty array
+    stands for them)."""
     from app.logs.writer import LogMessage
 
     def submit(msg: LogMessage):
         if isinstance(msg.payload, JointsMsg):
             motion.joints(msg.stamp_s, dict(zip(msg.payload.names, msg.payload.positions_rad)))
+        if msg.topic == "/audio":
+            return procs.audio(msg.payload)
         if not msg.topic.startswith("/camera/") or not msg.topic.endswith("/image"):
             return None
         camera = msg.topic.split("/")[2]
@@ -134,6 +137,9 @@ def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int =
     for msg, fut in ahead(reader.messages(decode_images=False), submit, lookahead):
         if fut is None:
             yield msg, None
+            continue
+        if msg.topic == "/audio":
+            yield msg, fut.result()
             continue
         try:
             result = fut.result()
@@ -195,8 +201,8 @@ def feed_log(agent: Agent, reader, workers: int = 2,
                 agent.sinks.put(msg.payload)  # the recorded joints, e.g. for the live view
                 if joints is not None:
                     joints(msg.payload)
-            elif msg.topic == "/audio":
-                agent.audio(AudioBlock(msg.stamp_s, msg.payload, fs))
+            elif msg.topic == "/audio":  # analysed on a process, or None
+                agent.audio(AudioBlock(msg.stamp_s, msg.payload, fs), dets)
             elif msg.topic.startswith("/camera/") and msg.topic.endswith("/image"):
                 name = msg.topic.split("/")[2]
                 batch.append(Frame(name, msg.stamp_s,

@@ -14,14 +14,14 @@ from attention.visibility import camera_view
 from config import RobotConfig
 from gaze.kinematics import GazeAngles
 from perception.camera import Frame
-from perception.doa import DoaTracker
+from perception.doa import DoaEstimate, DoaTracker
 from perception.face_measurement import FacePerception
 from perception.faces import Detection
 from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement, FrameResult, SoundMeasurement
 from perception.microphone import AudioBlock
 from perception.sound_bearing import axis_turn_rad, sound_measurement
-from perception.vad import VoiceActivityDetector
+from perception.vad import VadResult, VoiceActivityDetector
 
 
 @dataclass
@@ -31,6 +31,14 @@ class PipelineCounts:
     audio_blocks: int = 0
     voiced_blocks: int = 0
     decisions: int = 0
+
+
+def audio_analysers(cfg: RobotConfig) -> tuple[VoiceActivityDetector, DoaTracker]:
+    """The voice activity detector and direction tracker of ``cfg``'s microphones, fed one
+    block after the other: ``vad.step(samples)``, then ``doa.step(samples, voiced)``."""
+    mic = cfg.microphones
+    return (VoiceActivityDetector(mic.sample_rate_hz),
+            DoaTracker(mic.spacing_m, mic.sample_rate_hz))
 
 
 @dataclass
@@ -46,9 +54,7 @@ class Pipeline:
                         for c in self.cfg.cameras}
         self.belief = Belief(self.cfg.attention.belief)
         self.arbiter = Arbiter(self.cfg)
-        mic = self.cfg.microphones
-        self.vad = VoiceActivityDetector(mic.sample_rate_hz)
-        self.doa = DoaTracker(mic.spacing_m, mic.sample_rate_hz)
+        self.vad, self.doa = audio_analysers(self.cfg)
         self.decision: Decision | None = None
         self.sound: SoundMeasurement | None = None  # the last voiced block's direction
         self.new_person = False  # a track was confirmed since the last decision
@@ -83,11 +89,17 @@ class Pipeline:
             self.new_person = True  # someone new: decide now rather than at the next period
         return results
 
-    def audio(self, block: AudioBlock) -> bool:
-        """One stereo block; returns whether it was voiced."""
+    def audio(self, block: AudioBlock,
+              analysed: tuple[VadResult, DoaEstimate] | None = None) -> bool:
+        """One stereo block; returns whether it was voiced. ``analysed``: its voice activity
+        and direction found elsewhere (a replay's worker process, by ``audio_analysers``),
+        instead of by this pipeline's own."""
         self.counts.audio_blocks += 1
-        vad = self.vad.step(block.samples)
-        est = self.doa.step(block.samples, voiced=vad.voiced)
+        if analysed is None:
+            vad = self.vad.step(block.samples)
+            est = self.doa.step(block.samples, voiced=vad.voiced)
+        else:
+            vad, est = analysed
         if vad.voiced:
             self.counts.voiced_blocks += 1
             angles = self.history.at(block.centre_s)
