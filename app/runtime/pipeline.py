@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from app.runtime.proc_worker import audio_analysers
 from attention.arbiter import Arbiter
 from attention.belief import Belief, PersonEstimate
 from attention.records import Decision
@@ -14,14 +15,14 @@ from attention.visibility import camera_view
 from config import RobotConfig
 from gaze.kinematics import GazeAngles
 from perception.camera import Frame
-from perception.doa import DoaEstimate, DoaTracker
+from perception.doa import DoaEstimate
 from perception.face_measurement import FacePerception
 from perception.faces import Detection
 from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement, FrameResult, SoundMeasurement
 from perception.microphone import AudioBlock
 from perception.sound_bearing import axis_turn_rad, sound_measurement
-from perception.vad import VadResult, VoiceActivityDetector
+from perception.vad import VadResult
 
 
 @dataclass
@@ -31,14 +32,6 @@ class PipelineCounts:
     audio_blocks: int = 0
     voiced_blocks: int = 0
     decisions: int = 0
-
-
-def audio_analysers(cfg: RobotConfig) -> tuple[VoiceActivityDetector, DoaTracker]:
-    """The voice activity detector and direction tracker of ``cfg``'s microphones, fed one
-    block after the other: ``vad.step(samples)``, then ``doa.step(samples, voiced)``."""
-    mic = cfg.microphones
-    return (VoiceActivityDetector(mic.sample_rate_hz),
-            DoaTracker(mic.spacing_m, mic.sample_rate_hz))
 
 
 @dataclass
