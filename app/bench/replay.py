@@ -1,9 +1,9 @@
 """``robotinho bench replay``: replay speed as a multiple of real time, on a log that a
 simulation of the bundled world records first (the world repeats for logs longer than it).
 
-Besides the wall time it reports the process's CPU time per second of log, and with it the
-bound that all cores busy would give: replay detects faces on worker threads beside the
-belief, so on N cores it cannot beat N / (CPU seconds per log second)."""
+Besides the wall time it reports the CPU time per second of log (the process's and its
+worker processes', ``app.runtime.detect_procs``), and with it the bound that all cores busy
+would give: on N cores replay cannot beat N / (CPU seconds per log second)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from hardware.clock import cpu_s, stopwatch_s
 
 def bench_replay(cfg: RobotConfig, seconds: float = 60.0, workers: int = 2) -> dict:
     """Record ``seconds`` of the default world, then time the replay of that log with
-    ``workers`` detector threads and with one, in the same run."""
+    ``workers`` detector processes and with one, in the same run."""
     from app.logs.reader import LogReader
     from app.runtime.offline import replay_log
     from app.runtime.sinks import log_sink
@@ -35,9 +35,9 @@ def bench_replay(cfg: RobotConfig, seconds: float = 60.0, workers: int = 2) -> d
         runs = {}
         for n in (workers, 1):
             reader = LogReader(log)
-            t0, c0 = stopwatch_s(), cpu_s()
+            t0, c0, k0 = stopwatch_s(), cpu_s(), _children_cpu_s()
             result = replay_log(cfg, reader, Path(tmp), video=False, workers=n)
-            runs[n] = (stopwatch_s() - t0, cpu_s() - c0, result)
+            runs[n] = (stopwatch_s() - t0, cpu_s() - c0 + _children_cpu_s() - k0, result)
         size = log.stat().st_size
     wall, cpu, result = runs[workers]
     log_s = result["duration_s"]
@@ -52,9 +52,17 @@ def bench_replay(cfg: RobotConfig, seconds: float = 60.0, workers: int = 2) -> d
             "simulate_wall_s": sim_s, "goal_realtime_factor": 6.0}
 
 
+def _children_cpu_s() -> float:
+    """CPU seconds of the worker processes ended so far (replay joins its workers)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def lines(r: dict) -> list[str]:
     return [f"replay of a {r['log_s']:.1f} s log ({r['frames']} frames, "
-            f"{r['log_bytes'] / 1e6:.1f} MB) with {r['workers']} detector threads: "
+            f"{r['log_bytes'] / 1e6:.1f} MB) with {r['workers']} detector processes: "
             f"{r['replay_wall_s']:.1f} s, {r['realtime_factor']:.2f}x real time "
             f"(goal >= {r['goal_realtime_factor']:g}x); with one: "
             f"{r['one_worker_realtime_factor']:.2f}x, same result: "

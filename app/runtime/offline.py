@@ -115,12 +115,13 @@ def detected(reader, pool: DetectorPool, lookahead: int = 40
         yield LogMessage(msg.topic, msg.stamp_s, image), dets
 
 
-def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int = 40
+def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int = 250
               ) -> Iterator[tuple[Any, Result | None]]:
     """As ``detected``, on processes that also score the mouths (the camera's rotation from
     the joints read so far, as the pipeline will have them) and analyse the audio blocks
     (their result in place of the detections); images are not decoded here (an empty array
-    stands for them)."""
+    stands for them). ``lookahead``: about 1.2 s of log, cheap with JPEGs held, so that a
+    worker the machine holds back does not stall the others."""
     from app.logs.writer import LogMessage
 
     def submit(msg: LogMessage):
