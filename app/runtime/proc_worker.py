@@ -39,6 +39,7 @@ def serve(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
 
 
 def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+    """The cameras' worker (no cameras: the audio's): built, then one answer per job."""
     if not cameras:
         return _hear(conn, cfg)
     import cv2
@@ -63,13 +64,7 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
     except BaseException as exc:  # a model that does not load: said at the start
         conn.send(("error", _picklable(exc)))
         return
-    while True:
-        try:
-            job = conn.recv()
-        except EOFError:
-            return
-        if job is None:
-            return
+    while (job := _job(conn)) is not None:
         camera, stamp_s, kind, data, motion = job
         try:
             image = cv2.imdecode(data, cv2.IMREAD_COLOR) if kind == "jpeg" else data
@@ -86,7 +81,11 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
 def _hear(conn: Any, cfg: RobotConfig) -> None:
     """The audio worker: each block's (VadResult, DoaEstimate), as the pipeline finds them."""
     conn.recv()  # no models
-    vad, doa = audio_analysers(cfg)
+    try:
+        vad, doa = audio_analysers(cfg)
+    except BaseException as exc:
+        conn.send(("error", _picklable(exc)))
+        return
     conn.send(("ready", None))
     while (job := _job(conn)) is not None:
         try:
@@ -98,6 +97,7 @@ def _hear(conn: Any, cfg: RobotConfig) -> None:
 
 
 def _job(conn: Any) -> Any:
+    """The next job, or None when told to stop or the parent is gone."""
     try:
         return conn.recv()
     except EOFError:
