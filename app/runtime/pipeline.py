@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from app.runtime.proc_worker import audio_analysers
 from attention.arbiter import STAMP_TOLERANCE_S, Arbiter
 from attention.belief import Belief, PersonEstimate
 from attention.records import Decision
@@ -14,14 +15,14 @@ from attention.visibility import camera_view
 from config import RobotConfig
 from gaze.kinematics import GazeAngles
 from perception.camera import Frame
-from perception.doa import DoaTracker
+from perception.doa import DoaEstimate
 from perception.face_measurement import FacePerception
 from perception.faces import Detection
 from perception.joint_history import JointHistory
 from perception.measurements import FaceMeasurement, FrameResult, SoundMeasurement
 from perception.microphone import AudioBlock
 from perception.sound_bearing import axis_turn_rad, sound_measurement
-from perception.vad import VoiceActivityDetector
+from perception.vad import VadResult
 
 FLOOR_WATCH_S = 0.5  # after a voice onset, its blocks this long ask for a decision
 
@@ -48,9 +49,7 @@ class Pipeline:
                         for c in self.cfg.cameras}
         self.belief = Belief(self.cfg.attention.belief)
         self.arbiter = Arbiter(self.cfg)
-        mic = self.cfg.microphones
-        self.vad = VoiceActivityDetector(mic.sample_rate_hz)
-        self.doa = DoaTracker(mic.spacing_m, mic.sample_rate_hz)
+        self.vad, self.doa = audio_analysers(self.cfg)
         self.decision: Decision | None = None
         self.sound: SoundMeasurement | None = None  # the last voiced block's direction
         self.new_person = False  # a track was confirmed since the last decision
@@ -62,16 +61,18 @@ class Pipeline:
         """A joint reading (the gaze chains' angles) at ``stamp_s``."""
         self.history.add(stamp_s, angles)
 
-    def frames(self, stamp_s: float, frames: list[Frame],
-               detections: list[list[Detection]]) -> list[FrameResult]:
+    def frames(self, stamp_s: float, frames: list[Frame], detections: list[list[Detection]],
+               activity: list[list[float | None]] | None = None) -> list[FrameResult]:
         """Frames of the cameras taken together at about ``stamp_s``, with the faces found in
-        each (one list per frame, on a DetectorPool)."""
+        each (one list per frame, on a DetectorPool) and, if found there too, their mouth
+        scores (``activity``, one list per frame)."""
         measurements: list[FaceMeasurement] = []
         results = []
         views = []
-        for frame, dets in zip(frames, detections, strict=True):
+        scores = activity if activity is not None else [None] * len(frames)
+        for frame, dets, act in zip(frames, detections, scores, strict=True):
             fp = self.cameras[frame.camera]
-            ms = fp.measurements(frame, dets)
+            ms = fp.measurements(frame, dets, act)
             results.append(FrameResult(frame, tuple(dets), tuple(ms)))
             measurements.extend(ms)
             views.append(camera_view(self.cfg, fp.camera, self.history.at(frame.stamp_s),
@@ -84,11 +85,17 @@ class Pipeline:
             self.new_person = True  # someone new: decide now rather than at the next period
         return results
 
-    def audio(self, block: AudioBlock) -> bool:
-        """One stereo block; returns whether it was voiced."""
+    def audio(self, block: AudioBlock,
+              analysed: tuple[VadResult, DoaEstimate] | None = None) -> bool:
+        """One stereo block; returns whether it was voiced. ``analysed``: its voice activity
+        and direction found elsewhere (a replay's worker process, by ``audio_analysers``),
+        instead of by this pipeline's own."""
         self.counts.audio_blocks += 1
-        vad = self.vad.step(block.samples)
-        est = self.doa.step(block.samples, voiced=vad.voiced)
+        if analysed is None:
+            vad = self.vad.step(block.samples)
+            est = self.doa.step(block.samples, voiced=vad.voiced)
+        else:
+            vad, est = analysed
         if vad.voiced:
             self.counts.voiced_blocks += 1
             angles = self.history.at(block.centre_s)
