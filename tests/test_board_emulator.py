@@ -135,15 +135,26 @@ def test_delay_shows_in_the_round_trip() -> None:
         assert stats.summary()["round_trip"]["p50_ms"] >= 2.0
 
 
-@pytest.mark.slow
 def test_a_mute_board_does_not_stop_the_loop() -> None:
     with BoardEmulator(TABLE, PERIOD) as emu:
         def hook(state: LoopState) -> None:
             emu.faults.mute = state.cycle >= 20
 
-        _, stats = run_loop(emu, 60, neck_to(0.1, hook))
-        assert stats.cycles == 60 and emu.commands_applied >= 50
+        loop = ControlLoop(link_to(emu.port), TABLE, MonotonicClock(), PERIOD,
+                           controller=neck_to(0.1, hook), reconnect_min_s=0.02,
+                           reconnect_max_s=0.2)
+        stats = loop.run(cycles=60, shutdown=False)
+        assert stats.cycles == 60
         assert len(stats.round_trip_s) <= 25
+        # the shutdown: no status ever confirms neutral, so it walks there until its timeout
+        # (10 s by default; a shorter one here), then relaxes the board, which still obeys
+        start = time.monotonic()
+        loop.shutdown(timeout_s=0.5)
+        assert 0.5 <= time.monotonic() - start < 5.0
+        assert wait_for(lambda: emu.snapshot()[2], 2.0)  # relaxed ...
+        assert emu.snapshot()[0][NECK] == pytest.approx(0.0, abs=2e-3)  # ... at neutral
+        assert emu.commands_applied >= 50
+        loop.link.close()
 
 
 def test_vanished_board_is_reconnected(tmp_path: Path) -> None:
