@@ -14,8 +14,6 @@ from hardware.emulators.board import BoardEmulator
 from hardware.joints import ActuatorTable
 from tests.test_replay import media  # noqa: F401 - the fixture
 
-pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
-
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("skimage")
 
@@ -25,23 +23,40 @@ def robotinho(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
                           text=True, timeout=timeout, cwd=ROOT)
 
 
-def test_run_on_files_and_the_emulator(media) -> None:  # noqa: F811
-    cfg = load_config()
+@pytest.fixture(scope="module")
+def live_run(media, tmp_path_factory) -> dict:  # noqa: F811
+    """One ``run --record LOG --config FILE`` of 3 s on the files and the emulator, checked by
+    the tests below: its output, the emulator at the end and the log."""
+    d = tmp_path_factory.mktemp("live")
+    user = d / "mine.yaml"
+    user.write_text("attention:\n  arbiter:\n    explain_every_s: 1.0\n")
+    cfg = load_config(user)
     table = ActuatorTable.from_config(cfg)
+    log = d / "live.mcap"
     with BoardEmulator(table, cfg.control_period_s) as emu:
         proc = robotinho("run", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
-                         str(media["audio"]), "--port", emu.port, "--duration", "3")
+                         str(media["audio"]), "--port", emu.port, "--duration", "3",
+                         "--record", str(log), "--config", str(user))
         positions, _, relaxed, _ = emu.snapshot()
+        applied = emu.commands_applied
+    return {"proc": proc, "cfg": cfg, "table": table, "log": log, "positions": positions,
+            "relaxed": relaxed, "applied": applied}
+
+
+@pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+def test_run_on_files_and_the_emulator(live_run) -> None:
+    proc, table = live_run["proc"], live_run["table"]
     assert proc.returncode == 0, proc.stderr
     assert "loop:" in proc.stdout and "perception:" in proc.stdout
-    assert emu.commands_applied > 150  # about 250 cycles in 3 s, and the walk to neutral
-    assert relaxed  # at the end: walked to neutral, then relaxed
+    assert live_run["applied"] > 150  # about 250 cycles in 3 s, and the walk to neutral
+    assert live_run["relaxed"]  # at the end: walked to neutral, then relaxed
     for k, n in enumerate(table.neutral_rad):
-        assert positions[k] == pytest.approx(n, abs=0.02)
+        assert live_run["positions"][k] == pytest.approx(n, abs=0.02)
     detections = int(proc.stdout.split(" detections")[0].rsplit(" ", 1)[-1])
     assert detections > 20
 
 
+# not timed: the errors come before any device runs, so these run with the rest, in parallel
 @pytest.mark.parametrize("args, expect", [
     (["--wide", "/nope.avi", "--no-narrow"], "error: camera wide: cannot open '/nope.avi'"),
     (["--no-narrow", "--port", "/dev/ttyNOPE7"], "error: serial port /dev/ttyNOPE7: cannot open"),
@@ -54,7 +69,8 @@ def test_missing_devices_are_named_before_anything_moves(media, args, expect) ->
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_record_then_replay(media, tmp_path: Path) -> None:  # noqa: F811
+@pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+def test_record_then_replay(media, tmp_path: Path, capsys) -> None:  # noqa: F811
     cfg = load_config()
     table = ActuatorTable.from_config(cfg)
     log = tmp_path / "live.mcap"
@@ -73,31 +89,29 @@ def test_record_then_replay(media, tmp_path: Path) -> None:  # noqa: F811
     topics = {m.topic for m in reader}
     assert {"/camera/wide/image", "/audio", "/joints", "/decision", "/tracks"} <= topics
     assert reader.damage is None
-    rep = robotinho("replay", str(log), "--no-video", "--out", str(tmp_path / "rep"), "--json")
-    assert rep.returncode == 0, rep.stderr
     import json
 
-    data = json.loads(rep.stdout)
+    from app.cli.main import main
+
+    capsys.readouterr()
+    # the replay of the log is offline, not about a process: in this one
+    status = main(["replay", str(log), "--no-video", "--out", str(tmp_path / "rep"), "--json"])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    data = json.loads(out)
     assert data["frames"] > 30 and data["detections"] > 20 and data["voiced_blocks"] > 10
 
 
-def test_run_records_every_cycle_and_the_merged_config(media, tmp_path: Path) -> None:  # noqa: F811
+@pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+def test_run_records_every_cycle_and_the_merged_config(live_run) -> None:
     """``run --record --config FILE``: the log holds the robot that ran (the merged config),
     every cycle's readings and commands, and the decisions with their pointing."""
     from app.logs.messages import DecisionMsg, JointsMsg
     from app.logs.reader import LogReader
 
-    user = tmp_path / "mine.yaml"
-    user.write_text("attention:\n  arbiter:\n    explain_every_s: 1.0\n")
-    cfg = load_config(user)
-    table = ActuatorTable.from_config(cfg)
-    log = tmp_path / "live.mcap"
-    with BoardEmulator(table, cfg.control_period_s) as emu:
-        proc = robotinho("run", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
-                         str(media["audio"]), "--port", emu.port, "--duration", "3",
-                         "--record", str(log), "--config", str(user))
+    proc, cfg = live_run["proc"], live_run["cfg"]
     assert proc.returncode == 0, proc.stderr
-    reader = LogReader(log)
+    reader = LogReader(live_run["log"])
     assert "explain_every_s: 1.0" in reader.config_yaml
     messages = list(reader.messages(decode_images=False))
     joints = [m.payload for m in messages if isinstance(m.payload, JointsMsg)]

@@ -49,16 +49,22 @@ def test_a_rate_that_is_not_positive_is_one_line() -> None:
 
 
 @pytest.mark.realtime  # a lower bound on the wall time: the run is held to the world's time
-def test_a_paced_run_takes_the_world_time_and_gives_the_same_summary(tmp_path: Path) -> None:
+def test_a_paced_run_takes_the_world_time_and_gives_the_same_summary(tmp_path: Path,
+                                                                     capsys) -> None:
+    """In this process (the pace is the command's, not the process's): 2 s of world as fast
+    as it goes, then at 2x, which must take 1 s of wall time at least."""
+    from app.cli.main import main
+
     outs = []
-    for i, flags in enumerate(([], ["--rate", "1.5"])):
+    for i, flags in enumerate(([], ["--rate", "2"])):
+        capsys.readouterr()
         t0 = time.monotonic()
-        proc = subprocess.run([sys.executable, "-m", "app", "simulate", "--duration", "3",
-                               "--no-video", "--seed", "4", "--out", str(tmp_path / str(i)),
-                               "--json", *flags],
-                              capture_output=True, text=True, timeout=600, cwd=ROOT)
+        status = main(["simulate", "--duration", "2", "--no-video", "--seed", "4", "--out",
+                       str(tmp_path / str(i)), "--json", *flags])
         wall_s = time.monotonic() - t0
-        assert proc.returncode == 0, proc.stderr
-        outs.append(json.loads(proc.stdout))
-    assert wall_s >= 3.0 / 1.5
+        out, err = capsys.readouterr()
+        assert status == 0, err
+        outs.append(json.loads(out))
+    assert wall_s >= 2.0 / 2
     assert outs[0] == outs[1]
+    assert outs[0]["duration_s"] == pytest.approx(2.0, abs=0.05)
