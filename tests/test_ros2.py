@@ -25,7 +25,8 @@ from attention.records import Decision, GazeTarget, PointingTarget, Utterance  #
 from config import load_config  # noqa: E402
 from perception.measurements import SoundMeasurement  # noqa: E402
 
-pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+# only the tests of DDS in real time carry the realtime marker (scripts/test.sh runs those
+# alone); the rest have no timing and run with the other tests, in parallel
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -117,6 +118,7 @@ def test_what_is_published() -> None:
     assert decision_of(decision_json(2.0, d)) == d
 
 
+@pytest.mark.realtime  # DDS between processes, in real time
 def test_a_second_process_receives_every_type() -> None:
     from app.ros2.dds import Node
     from app.ros2.node import Ros2Sink
@@ -224,6 +226,7 @@ node.close()
 """
 
 
+@pytest.mark.realtime  # DDS between processes, in real time
 def test_commands_from_another_process_reach_the_agent() -> None:
     import threading
 
@@ -264,6 +267,7 @@ def test_commands_from_another_process_reach_the_agent() -> None:
     assert all(v != (9.0, 9.0, 9.0) for _, v in got)  # the point in another frame refused
 
 
+@pytest.mark.realtime  # DDS between processes, in real time
 def test_a_camera_from_a_compressed_image_topic() -> None:
     from app.ros2.dds import Node
     from app.ros2.sources import TopicCamera
