@@ -13,7 +13,8 @@ import pytest
 from hardware.clock import MonotonicClock, VirtualClock
 from perception.camera import CameraError, FakeCamera, VideoCaptureSource, parse_device
 
-pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+# wall-clock timing, but mostly waiting: scripts/test.sh runs these on two workers
+pytestmark = [pytest.mark.realtime, pytest.mark.waits]
 
 
 def write_video(path: Path, frames: int = 40, fps: float = 25.0) -> Path:
