@@ -20,14 +20,11 @@ bash scripts/setup-venv.sh
 if [ "$#" -gt 0 ]; then
   .venv/bin/python -m pytest "$@"  # a developer's own selection, as given
 else
-  # The tests that keep wall-clock time (devices, processes, signals) and compute (the agent,
-  # the simulation) run alone, so no other test takes their CPU; then those that keep time but
-  # mostly wait (a pty, DDS, a child's sleep: marker `waits`) on two workers, each file's
-  # tests in one worker (one DDS domain range a file); then the rest on every core
-  # (pytest-xdist), each file's tests in one worker so a module's fixture runs once.
+  # The tests that keep wall-clock time (devices, processes, signals) run alone, so no other
+  # test takes their CPU; then the rest run on every core (pytest-xdist), each file's tests in
+  # one worker so a module's fixture runs once.
   rc=0
-  .venv/bin/python -m pytest -q -m "realtime and not waits" || rc=$?
-  .venv/bin/python -m pytest -q -m "realtime and waits" -n 2 --dist loadfile || rc=$?
+  .venv/bin/python -m pytest -q -m realtime || rc=$?
   .venv/bin/python -m pytest -q -m "not realtime" -n auto --dist loadfile || rc=$?
   exit "$rc"
 fi

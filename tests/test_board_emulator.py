@@ -22,8 +22,7 @@ from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from tests.terminal import as_from_a_terminal
 
-# wall-clock timing, but mostly waiting: scripts/test.sh runs these on two workers
-pytestmark = [pytest.mark.realtime, pytest.mark.waits]
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 
 CFG = load_config()
 TABLE = ActuatorTable.from_config(CFG)

@@ -13,8 +13,7 @@ import pytest
 from hardware.clock import MonotonicClock, VirtualClock
 from perception.camera import CameraError, FakeCamera, VideoCaptureSource, parse_device
 
-# wall-clock timing, but mostly waiting: scripts/test.sh runs these on two workers
-pytestmark = [pytest.mark.realtime, pytest.mark.waits]
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 
 
 def write_video(path: Path, frames: int = 40, fps: float = 25.0) -> Path:

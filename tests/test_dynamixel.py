@@ -45,8 +45,7 @@ from hardware.joints import ActuatorFlag, ActuatorTable, JointCommand, JointStat
 from hardware.link import LinkError
 from hardware.loop import ControlLoop, LoopState
 
-# wall-clock timing, but mostly waiting: scripts/test.sh runs these on two workers
-pytestmark = [pytest.mark.realtime, pytest.mark.waits]
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 
 sdk = pytest.importorskip("dynamixel_sdk")
 

@@ -257,7 +257,6 @@ while True:
 
 
 @pytest.mark.realtime  # a writer at 50 Hz killed after 1.5 s of wall time
-@pytest.mark.waits
 def test_sigkilled_writer_leaves_a_replayable_prefix(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], cwd=ROOT,

@@ -119,7 +119,6 @@ def test_what_is_published() -> None:
 
 
 @pytest.mark.realtime  # DDS between processes, in real time
-@pytest.mark.waits
 def test_a_second_process_receives_every_type() -> None:
     from app.ros2.dds import Node
     from app.ros2.node import Ros2Sink
@@ -228,7 +227,6 @@ node.close()
 
 
 @pytest.mark.realtime  # DDS between processes, in real time
-@pytest.mark.waits
 def test_commands_from_another_process_reach_the_agent() -> None:
     import threading
 
@@ -270,7 +268,6 @@ def test_commands_from_another_process_reach_the_agent() -> None:
 
 
 @pytest.mark.realtime  # DDS between processes, in real time
-@pytest.mark.waits
 def test_a_camera_from_a_compressed_image_topic() -> None:
     from app.ros2.dds import Node
     from app.ros2.sources import TopicCamera

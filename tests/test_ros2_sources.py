@@ -21,8 +21,7 @@ import cv2  # noqa: E402
 
 from tests.ros2_sender import AUDIO_TOPIC, IMAGE_TOPICS, TONES, bgr_image  # noqa: E402
 
-# wall-clock timing, but mostly waiting: scripts/test.sh runs these on two workers
-pytestmark = [pytest.mark.realtime, pytest.mark.waits]
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 
 ROOT = Path(__file__).resolve().parents[1]
 
