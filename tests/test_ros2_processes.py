@@ -6,6 +6,7 @@ walks to neutral."""
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -33,25 +34,48 @@ def test_perceive_and_run_in_two_processes(media, tmp_path: Path) -> None:  # no
     table = ActuatorTable.from_config(cfg)
     gaze = [table.index(a) for a in ("neck_yaw", "neck_pitch")]
     dds = ["--ros2", "--ros2-loopback", "--ros2-domain", str(test_domain() + 1)]
+    follow = tmp_path / "follow.yaml"  # the loop goes to neutral 1 s after the last decision
+    follow.write_text("ros2:\n  hold_s: 0.3\n  neutral_after_s: 1.0\n")
+
+    def off_neutral(emu: BoardEmulator) -> float:
+        positions = emu.snapshot()[0]
+        return max(abs(positions[k] - table.neutral_rad[k]) for k in gaze)
+
     with BoardEmulator(table, cfg.control_period_s) as emu:
+        # the loop runs until SIGTERM (--duration only bounds it), ended once perceive is gone
+        # and the loop has walked the head back by itself: not at a fixed time that perceive's
+        # start-up on a loaded machine could overrun
         loop = subprocess.Popen([sys.executable, "-m", "app", "run", "--decisions-from", "ros2",
-                                 "--port", emu.port, "--duration", "9", "--record",
-                                 str(tmp_path / "loop.mcap"), *dds],
+                                 "--port", emu.port, "--duration", "120", "--record",
+                                 str(tmp_path / "loop.mcap"), "--config", str(follow), *dds],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 cwd=ROOT)
         perceive = subprocess.Popen([sys.executable, "-m", "app", "perceive", "--wide",
                                      str(media["wide"]), "--no-narrow", "--audio-file",
-                                     str(media["audio"]), "--duration", "4", *dds],
+                                     str(media["audio"]), "--duration", "3", *dds],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                     cwd=ROOT)
-        moved = 0.0
-        end = time.monotonic() + 60
-        while loop.poll() is None and time.monotonic() < end:
-            positions = emu.snapshot()[0]
-            moved = max(moved, *(abs(positions[k] - table.neutral_rad[k]) for k in gaze))
-            time.sleep(0.05)
-        p_out, p_err = perceive.communicate(timeout=30)
-        l_out, l_err = loop.communicate(timeout=30)
+        try:
+            moved = 0.0
+            end = time.monotonic() + 60
+            while perceive.poll() is None:
+                assert time.monotonic() < end, "perceive did not end"
+                assert loop.poll() is None, loop.communicate()[1]
+                moved = max(moved, off_neutral(emu))
+                time.sleep(0.05)
+            gone = time.monotonic()  # no more decisions: the loop holds, then goes to neutral
+            while time.monotonic() < gone + 1.5 or off_neutral(emu) > 0.02:
+                assert time.monotonic() < gone + 20, "the loop did not go back to neutral"
+                assert loop.poll() is None, loop.communicate()[1]
+                time.sleep(0.05)
+            loop.send_signal(signal.SIGTERM)
+            p_out, p_err = perceive.communicate(timeout=30)
+            l_out, l_err = loop.communicate(timeout=30)
+        finally:
+            for proc in (loop, perceive):
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
         positions, _, relaxed, _ = emu.snapshot()
     assert perceive.returncode == 0, p_err
     assert loop.returncode == 0, l_err
