@@ -123,7 +123,12 @@ def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
 
 
 @pytest.mark.parametrize("command", ["simulate", "replay"])
-def test_simulate_and_replay_publish(media, tmp_path: Path, command: str) -> None:  # noqa: F811
+def test_simulate_and_replay_publish(media, tmp_path: Path, capsys,  # noqa: F811
+                                     command: str) -> None:
+    """The command in this process (what is published matters here, not the process); the
+    receiver in another."""
+    from app.cli.main import main
+
     domain = str(test_domain() + (4 if command == "simulate" else 5))
     topics = ["/joint_states", "/attention/decision", "/tf"] if command == "simulate" else [
         "/attention/decision", "/humans/persons/tracked", "/camera/wide/image_raw/compressed"]
@@ -132,10 +137,11 @@ def test_simulate_and_replay_publish(media, tmp_path: Path, command: str) -> Non
     assert receiver.stdout is not None and receiver.stdout.readline().strip() == "ready"
     args = (["simulate", "--duration", "1.5"] if command == "simulate" else
             ["replay", "--wide", str(media["wide"]), "--audio", str(media["audio"])])
-    proc = subprocess.run([sys.executable, "-m", "app", *args, "--no-video", "--out",
-                           str(tmp_path / "out"), "--ros2", "--ros2-loopback", "--ros2-domain",
-                           domain], capture_output=True, text=True, timeout=180, cwd=ROOT)
-    out, _ = receiver.communicate(timeout=30)
-    assert proc.returncode == 0, proc.stderr
+    try:
+        status = main([*args, "--no-video", "--out", str(tmp_path / "out"), "--ros2",
+                       "--ros2-loopback", "--ros2-domain", domain])
+    finally:
+        out, _ = receiver.communicate(timeout=30)
+    assert status == 0, capsys.readouterr().err
     got = {o["topic"]: o for o in map(json.loads, out.splitlines())}
     assert all("bytes" in got[t] for t in topics), out
