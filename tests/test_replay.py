@@ -81,19 +81,24 @@ def test_replay_errors_are_one_line(tmp_path: Path) -> None:
         assert len(proc.stderr.strip().splitlines()) == 1
 
 
+def _replay(capsys, *args: str) -> tuple[int, str, str]:
+    """``robotinho replay ARGS`` in this process: (status, stdout, stderr)."""
+    from app.cli.main import main
+
+    capsys.readouterr()
+    status = main(["replay", *args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
 @pytest.mark.slow
-def test_simulate_record_then_replay_round_trip(tmp_path: Path) -> None:
-    log = tmp_path / "run.mcap"
-    sim = subprocess.run([sys.executable, "-m", "app", "simulate", "--duration", "3",
-                          "--no-video", "--record", str(log), "--out", str(tmp_path / "sim"),
-                          "--json"], capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert sim.returncode == 0, sim.stderr
-    live = json.loads(sim.stdout)
-    rep = subprocess.run([sys.executable, "-m", "app", "replay", str(log), "--no-video",
-                          "--out", str(tmp_path / "rep"), "--json"], capture_output=True,
-                         text=True, timeout=600, cwd=ROOT)
-    assert rep.returncode == 0, rep.stderr
-    again = json.loads(rep.stdout)
+def test_simulate_record_then_replay_round_trip(simulated_log, tmp_path: Path,
+                                                capsys) -> None:
+    log, live = simulated_log  # simulate --record in a process; the replays in this one
+    status, out, err = _replay(capsys, str(log), "--no-video", "--out", str(tmp_path / "rep"),
+                               "--json")
+    assert status == 0, err
+    again = json.loads(out)
     # the same frames and sound through the same pipeline give the same perception, but for
     # the JPEG: at quality 85 it moves a face near the score threshold across it now and then
     # (and tracking by detection follows that into the next frames): 300 against 295 faces
@@ -108,26 +113,22 @@ def test_simulate_record_then_replay_round_trip(tmp_path: Path) -> None:
     cut = tmp_path / "cut.mcap"
     data = log.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
-    half = subprocess.run([sys.executable, "-m", "app", "replay", str(cut), "--no-video",
-                           "--out", str(tmp_path / "half"), "--json"], capture_output=True,
-                          text=True, timeout=600, cwd=ROOT)
-    assert half.returncode == 0, half.stderr
-    part = json.loads(half.stdout)
+    status, out, err = _replay(capsys, str(cut), "--no-video", "--out", str(tmp_path / "half"),
+                               "--json")
+    assert status == 0, err
+    part = json.loads(out)
     assert 0 < part["frames"] < live["frames"] and part["damage"]
-    assert "replayed up to the damage" in half.stderr and "cut.mcap" in half.stderr
+    assert "replayed up to the damage" in err and "cut.mcap" in err
 
 
 @pytest.mark.slow
-def test_export_writes_videos_wav_and_csvs(tmp_path: Path) -> None:
-    log = tmp_path / "run.mcap"
-    sim = subprocess.run([sys.executable, "-m", "app", "simulate", "--duration", "2",
-                          "--no-video", "--record", str(log), "--out", str(tmp_path / "sim")],
-                         capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert sim.returncode == 0, sim.stderr
+def test_export_writes_videos_wav_and_csvs(simulated_log, tmp_path: Path, capsys) -> None:
+    from app.cli.main import main
+
+    log, _ = simulated_log
     out = tmp_path / "export"
-    proc = subprocess.run([sys.executable, "-m", "app", "export", str(log), "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
+    status = main(["export", str(log), "--out", str(out)])  # in this process
+    assert status == 0, capsys.readouterr().err
     for name in ("wide.mp4", "narrow.mp4", "audio.wav", "joints.csv", "tracks.csv",
                  "decisions.csv"):
         assert (out / name).stat().st_size > 100, name

@@ -273,18 +273,18 @@ def test_raw_encodings_decode_to_bgr() -> None:
 
 
 @pytest.mark.slow
-def test_export_to_a_bag_and_replay_it_gives_what_the_log_gives(tmp_path: Path,
+def test_export_to_a_bag_and_replay_it_gives_what_the_log_gives(simulated_log,
+                                                                tmp_path: Path,
                                                                 capsys) -> None:
     from app.cli.main import main
 
-    log = tmp_path / "run.mcap"
-    sim = run_cli("simulate", "--duration", "3", "--no-video", "--record", str(log),
-                  "--out", str(tmp_path / "sim"))
-    assert sim.returncode == 0, sim.stderr
+    log, _ = simulated_log  # simulate --duration 3 --no-video --record, shared
     bag = tmp_path / "bag"
-    exp = run_cli("export", str(log), "--ros2-bag", str(bag))
-    assert exp.returncode == 0, exp.stderr
-    assert "/joint_states" in exp.stdout
+    capsys.readouterr()
+    status = main(["export", str(log), "--ros2-bag", str(bag)])  # in this process
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    assert "/joint_states" in out
     from ruamel.yaml import YAML
 
     meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
