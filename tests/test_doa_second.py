@@ -130,6 +130,7 @@ def _reached_s(x: np.ndarray, second_talker: bool, azimuth_deg: float, after_s: 
     return math.inf
 
 
+@pytest.mark.slow  # seven simulated reverberant rooms (~27 s on a loaded machine)
 def test_a_talker_who_begins_in_an_overlap_is_reported_sooner_in_a_room() -> None:
     """In reverberant rooms, a talker who begins while the last one still talks is reported
     sooner with the second track than by the accumulated evidence turning over alone."""

@@ -43,6 +43,7 @@ def live_run(media, tmp_path_factory) -> dict:  # noqa: F811
             "relaxed": relaxed, "applied": applied}
 
 
+@pytest.mark.slow
 @pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 def test_run_on_files_and_the_emulator(live_run) -> None:
     proc, table = live_run["proc"], live_run["table"]
@@ -69,6 +70,7 @@ def test_missing_devices_are_named_before_anything_moves(media, args, expect) ->
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 def test_record_then_replay(media, tmp_path: Path, capsys) -> None:  # noqa: F811
     cfg = load_config()
@@ -102,6 +104,7 @@ def test_record_then_replay(media, tmp_path: Path, capsys) -> None:  # noqa: F81
     assert data["frames"] > 30 and data["detections"] > 20 and data["voiced_blocks"] > 10
 
 
+@pytest.mark.slow
 @pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 def test_run_records_every_cycle_and_the_merged_config(live_run) -> None:
     """``run --record --config FILE``: the log holds the robot that ran (the merged config),

@@ -21,7 +21,7 @@ from hardware.joints import ActuatorTable
 from perception.microphone import write_wav
 from tests.test_replay import media  # noqa: F401 - the fixture
 
-pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # end to end, in real time
 
 pytest.importorskip("skimage")
 

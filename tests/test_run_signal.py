@@ -18,7 +18,7 @@ from hardware.joints import ActuatorTable
 from tests.terminal import as_from_a_terminal
 from tests.test_replay import media  # noqa: F401 - the fixture
 
-pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+pytestmark = [pytest.mark.slow, pytest.mark.realtime]  # end to end, in real time
 
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("skimage")
