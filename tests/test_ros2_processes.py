@@ -94,7 +94,10 @@ def test_perceive_and_run_in_two_processes(media, tmp_path: Path) -> None:  # no
     assert topics == {"/joints"}  # --record: the loop's joints and commands
 
 
-def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
+def test_run_publishes_with_wall_clock_stamps(media, capsys) -> None:  # noqa: F811
+    """``run --ros2`` in this process (what it publishes matters here), the receiver in
+    another."""
+    from app.cli.main import main
     from app.ros2.types import typestore
 
     cfg = load_config()
@@ -105,14 +108,14 @@ def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
     receiver = subprocess.Popen([sys.executable, "-m", "tests.ros2_receiver", domain, *topics],
                                 stdout=subprocess.PIPE, text=True, cwd=ROOT)
     assert receiver.stdout is not None and receiver.stdout.readline().strip() == "ready"
-    with BoardEmulator(table, cfg.control_period_s) as emu:
-        run = subprocess.run([sys.executable, "-m", "app", "run", "--wide", str(media["wide"]),
-                              "--no-narrow", "--audio-file", str(media["audio"]), "--port",
-                              emu.port, "--duration", "4", "--ros2", "--ros2-loopback",
-                              "--ros2-domain", domain], capture_output=True, text=True,
-                             timeout=120, cwd=ROOT)
-    out, _ = receiver.communicate(timeout=30)
-    assert run.returncode == 0, run.stderr
+    try:
+        with BoardEmulator(table, cfg.control_period_s) as emu:
+            status = main(["run", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
+                           str(media["audio"]), "--port", emu.port, "--duration", "4",
+                           "--ros2", "--ros2-loopback", "--ros2-domain", domain])
+    finally:
+        out, _ = receiver.communicate(timeout=30)
+    assert status == 0, capsys.readouterr().err
 
     got = {o["topic"]: o for o in map(json.loads, out.splitlines())}
     assert all("bytes" in got[t] for t in topics), out
