@@ -39,13 +39,12 @@ def media(tmp_path_factory) -> dict[str, Path]:
     return {"wide": video, "audio": wav, "dir": d}
 
 
-def test_replay_of_video_and_audio(media, tmp_path: Path) -> None:
+def test_replay_of_video_and_audio(media, tmp_path: Path, capsys) -> None:
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "app", "replay", "--wide", str(media["wide"]),
-                           "--audio", str(media["audio"]), "--out", str(out), "--json"],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)
+    status, stdout, stderr = _replay(capsys, "--wide", str(media["wide"]), "--audio",
+                                     str(media["audio"]), "--out", str(out), "--json")
+    assert status == 0, stderr
+    data = json.loads(stdout)
     assert data["frames"] == 75 and data["detections"] >= 70
     assert data["voiced_blocks"] > 20 and data["tracks"] == 1
     tracked = {k: v for k, v in data["attention_share"].items() if k.startswith("track")}

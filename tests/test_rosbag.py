@@ -150,12 +150,16 @@ def make_bag(path: Path, media: dict, storage: str = "mcap", images: str = "comp
     return path
 
 
-def test_replay_of_a_bag_from_a_video_and_a_wav(media, tmp_path: Path) -> None:
+def test_replay_of_a_bag_from_a_video_and_a_wav(media, tmp_path: Path, capsys) -> None:
+    from app.cli.main import main
+
     bag = make_bag(tmp_path / "bag", media)  # MCAP, JPEG, ros-drivers audio at 48 kHz
     out = tmp_path / "out"
-    proc = run_cli("replay", str(bag), "--out", str(out), "--json")
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)
+    capsys.readouterr()
+    status = main(["replay", str(bag), "--out", str(out), "--json"])  # in this process
+    stdout, stderr = capsys.readouterr()
+    assert status == 0, stderr
+    data = json.loads(stdout)
     assert data["topics"] == {"wide": "/camera/image_raw/compressed",
                               "audio": "/audio/audio_stamped",
                               "audio_info": "/audio/audio_info", "joints": "/joint_states"}
