@@ -18,10 +18,9 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
                           timeout=300, cwd=cwd)
 
 
-def test_step_json_and_files(tmp_path: Path) -> None:
-    proc = run_cli("experiment", "step", "--json", "--out", str(tmp_path))
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)
+def test_step_json_and_files(tmp_path: Path, capsys) -> None:
+    assert main(["experiment", "step", "--json", "--out", str(tmp_path)]) == 0  # in this process
+    data = json.loads(capsys.readouterr().out)
     assert set(data) == {"switch_step", "half_rise_step", "peak_step", "eye_overshoot_rad",
                          "final_rad", "final_error_rad"}
     assert data["switch_step"] == 37

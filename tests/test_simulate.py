@@ -96,20 +96,20 @@ def test_bad_scenario_file_is_one_line(tmp_path: Path) -> None:
 
 
 def test_a_recorded_run_holds_every_cycle_the_merged_config_and_the_pointing(
-        tmp_path: Path) -> None:
-    """The log of ``simulate --record --config FILE``: every 12 ms cycle's readings and
-    commands, the config as merged, and the decisions with pointing and utterances."""
+        tmp_path: Path, capsys) -> None:
+    """The log of ``simulate --record --config FILE`` (run in this process): every 12 ms
+    cycle's readings and commands, the config as merged, and the decisions with pointing and
+    utterances."""
+    from app.cli.main import main
     from app.logs.messages import DecisionMsg, JointsMsg
     from app.logs.reader import LogReader
 
     user = tmp_path / "mine.yaml"
     user.write_text("attention:\n  arbiter:\n    explain_every_s: 1.5\n")
     log = tmp_path / "run.mcap"
-    proc = subprocess.run([sys.executable, "-m", "app", "simulate", "--duration", "4",
-                           "--no-video", "--out", str(tmp_path), "--record", str(log),
-                           "--config", str(user)], capture_output=True, text=True,
-                          timeout=600, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
+    status = main(["simulate", "--duration", "4", "--no-video", "--out", str(tmp_path),
+                   "--record", str(log), "--config", str(user)])
+    assert status == 0, capsys.readouterr().err
     reader = LogReader(log)
     messages = list(reader.messages(decode_images=False))
     joints = [m.payload for m in messages if isinstance(m.payload, JointsMsg)]
