@@ -6,6 +6,7 @@ walks to neutral."""
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -33,25 +34,48 @@ def test_perceive_and_run_in_two_processes(media, tmp_path: Path) -> None:  # no
     table = ActuatorTable.from_config(cfg)
     gaze = [table.index(a) for a in ("neck_yaw", "neck_pitch")]
     dds = ["--ros2", "--ros2-loopback", "--ros2-domain", str(test_domain() + 1)]
+    follow = tmp_path / "follow.yaml"  # the loop goes to neutral 1 s after the last decision
+    follow.write_text("ros2:\n  hold_s: 0.3\n  neutral_after_s: 1.0\n")
+
+    def off_neutral(emu: BoardEmulator) -> float:
+        positions = emu.snapshot()[0]
+        return max(abs(positions[k] - table.neutral_rad[k]) for k in gaze)
+
     with BoardEmulator(table, cfg.control_period_s) as emu:
+        # the loop runs until SIGTERM (--duration only bounds it), ended once perceive is gone
+        # and the loop has walked the head back by itself: not at a fixed time that perceive's
+        # start-up on a loaded machine could overrun
         loop = subprocess.Popen([sys.executable, "-m", "app", "run", "--decisions-from", "ros2",
-                                 "--port", emu.port, "--duration", "9", "--record",
-                                 str(tmp_path / "loop.mcap"), *dds],
+                                 "--port", emu.port, "--duration", "120", "--record",
+                                 str(tmp_path / "loop.mcap"), "--config", str(follow), *dds],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 cwd=ROOT)
         perceive = subprocess.Popen([sys.executable, "-m", "app", "perceive", "--wide",
                                      str(media["wide"]), "--no-narrow", "--audio-file",
-                                     str(media["audio"]), "--duration", "4", *dds],
+                                     str(media["audio"]), "--duration", "3", *dds],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                     cwd=ROOT)
-        moved = 0.0
-        end = time.monotonic() + 60
-        while loop.poll() is None and time.monotonic() < end:
-            positions = emu.snapshot()[0]
-            moved = max(moved, *(abs(positions[k] - table.neutral_rad[k]) for k in gaze))
-            time.sleep(0.05)
-        p_out, p_err = perceive.communicate(timeout=30)
-        l_out, l_err = loop.communicate(timeout=30)
+        try:
+            moved = 0.0
+            end = time.monotonic() + 60
+            while perceive.poll() is None:
+                assert time.monotonic() < end, "perceive did not end"
+                assert loop.poll() is None, loop.communicate()[1]
+                moved = max(moved, off_neutral(emu))
+                time.sleep(0.05)
+            gone = time.monotonic()  # no more decisions: the loop holds, then goes to neutral
+            while time.monotonic() < gone + 1.5 or off_neutral(emu) > 0.02:
+                assert time.monotonic() < gone + 20, "the loop did not go back to neutral"
+                assert loop.poll() is None, loop.communicate()[1]
+                time.sleep(0.05)
+            loop.send_signal(signal.SIGTERM)
+            p_out, p_err = perceive.communicate(timeout=30)
+            l_out, l_err = loop.communicate(timeout=30)
+        finally:
+            for proc in (loop, perceive):
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
         positions, _, relaxed, _ = emu.snapshot()
     assert perceive.returncode == 0, p_err
     assert loop.returncode == 0, l_err
@@ -70,7 +94,10 @@ def test_perceive_and_run_in_two_processes(media, tmp_path: Path) -> None:  # no
     assert topics == {"/joints"}  # --record: the loop's joints and commands
 
 
-def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
+def test_run_publishes_with_wall_clock_stamps(media, capsys) -> None:  # noqa: F811
+    """``run --ros2`` in this process (what it publishes matters here), the receiver in
+    another."""
+    from app.cli.main import main
     from app.ros2.types import typestore
 
     cfg = load_config()
@@ -81,14 +108,14 @@ def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
     receiver = subprocess.Popen([sys.executable, "-m", "tests.ros2_receiver", domain, *topics],
                                 stdout=subprocess.PIPE, text=True, cwd=ROOT)
     assert receiver.stdout is not None and receiver.stdout.readline().strip() == "ready"
-    with BoardEmulator(table, cfg.control_period_s) as emu:
-        run = subprocess.run([sys.executable, "-m", "app", "run", "--wide", str(media["wide"]),
-                              "--no-narrow", "--audio-file", str(media["audio"]), "--port",
-                              emu.port, "--duration", "4", "--ros2", "--ros2-loopback",
-                              "--ros2-domain", domain], capture_output=True, text=True,
-                             timeout=120, cwd=ROOT)
-    out, _ = receiver.communicate(timeout=30)
-    assert run.returncode == 0, run.stderr
+    try:
+        with BoardEmulator(table, cfg.control_period_s) as emu:
+            status = main(["run", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
+                           str(media["audio"]), "--port", emu.port, "--duration", "4",
+                           "--ros2", "--ros2-loopback", "--ros2-domain", domain])
+    finally:
+        out, _ = receiver.communicate(timeout=30)
+    assert status == 0, capsys.readouterr().err
 
     got = {o["topic"]: o for o in map(json.loads, out.splitlines())}
     assert all("bytes" in got[t] for t in topics), out
@@ -99,7 +126,12 @@ def test_run_publishes_with_wall_clock_stamps(media) -> None:  # noqa: F811
 
 
 @pytest.mark.parametrize("command", ["simulate", "replay"])
-def test_simulate_and_replay_publish(media, tmp_path: Path, command: str) -> None:  # noqa: F811
+def test_simulate_and_replay_publish(media, tmp_path: Path, capsys,  # noqa: F811
+                                     command: str) -> None:
+    """The command in this process (what is published matters here, not the process); the
+    receiver in another."""
+    from app.cli.main import main
+
     domain = str(test_domain() + (4 if command == "simulate" else 5))
     topics = ["/joint_states", "/attention/decision", "/tf"] if command == "simulate" else [
         "/attention/decision", "/humans/persons/tracked", "/camera/wide/image_raw/compressed"]
@@ -108,10 +140,11 @@ def test_simulate_and_replay_publish(media, tmp_path: Path, command: str) -> Non
     assert receiver.stdout is not None and receiver.stdout.readline().strip() == "ready"
     args = (["simulate", "--duration", "1.5"] if command == "simulate" else
             ["replay", "--wide", str(media["wide"]), "--audio", str(media["audio"])])
-    proc = subprocess.run([sys.executable, "-m", "app", *args, "--no-video", "--out",
-                           str(tmp_path / "out"), "--ros2", "--ros2-loopback", "--ros2-domain",
-                           domain], capture_output=True, text=True, timeout=180, cwd=ROOT)
-    out, _ = receiver.communicate(timeout=30)
-    assert proc.returncode == 0, proc.stderr
+    try:
+        status = main([*args, "--no-video", "--out", str(tmp_path / "out"), "--ros2",
+                       "--ros2-loopback", "--ros2-domain", domain])
+    finally:
+        out, _ = receiver.communicate(timeout=30)
+    assert status == 0, capsys.readouterr().err
     got = {o["topic"]: o for o in map(json.loads, out.splitlines())}
     assert all("bytes" in got[t] for t in topics), out

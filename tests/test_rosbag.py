@@ -150,12 +150,16 @@ def make_bag(path: Path, media: dict, storage: str = "mcap", images: str = "comp
     return path
 
 
-def test_replay_of_a_bag_from_a_video_and_a_wav(media, tmp_path: Path) -> None:
+def test_replay_of_a_bag_from_a_video_and_a_wav(media, tmp_path: Path, capsys) -> None:
+    from app.cli.main import main
+
     bag = make_bag(tmp_path / "bag", media)  # MCAP, JPEG, ros-drivers audio at 48 kHz
     out = tmp_path / "out"
-    proc = run_cli("replay", str(bag), "--out", str(out), "--json")
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)
+    capsys.readouterr()
+    status = main(["replay", str(bag), "--out", str(out), "--json"])  # in this process
+    stdout, stderr = capsys.readouterr()
+    assert status == 0, stderr
+    data = json.loads(stdout)
     assert data["topics"] == {"wide": "/camera/image_raw/compressed",
                               "audio": "/audio/audio_stamped",
                               "audio_info": "/audio/audio_info", "joints": "/joint_states"}
@@ -273,18 +277,18 @@ def test_raw_encodings_decode_to_bgr() -> None:
 
 
 @pytest.mark.slow
-def test_export_to_a_bag_and_replay_it_gives_what_the_log_gives(tmp_path: Path,
+def test_export_to_a_bag_and_replay_it_gives_what_the_log_gives(simulated_log,
+                                                                tmp_path: Path,
                                                                 capsys) -> None:
     from app.cli.main import main
 
-    log = tmp_path / "run.mcap"
-    sim = run_cli("simulate", "--duration", "3", "--no-video", "--record", str(log),
-                  "--out", str(tmp_path / "sim"))
-    assert sim.returncode == 0, sim.stderr
+    log, _ = simulated_log  # simulate --duration 3 --no-video --record, shared
     bag = tmp_path / "bag"
-    exp = run_cli("export", str(log), "--ros2-bag", str(bag))
-    assert exp.returncode == 0, exp.stderr
-    assert "/joint_states" in exp.stdout
+    capsys.readouterr()
+    status = main(["export", str(log), "--ros2-bag", str(bag)])  # in this process
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    assert "/joint_states" in out
     from ruamel.yaml import YAML
 
     meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
