@@ -24,7 +24,8 @@ from perception.microphone import AudioBlock
 from perception.sound_bearing import axis_turn_rad, sound_measurement
 from perception.vad import VadResult
 
-FLOOR_WATCH_S = 0.5  # after a voice onset, its blocks this long ask for a decision
+FLOOR_WATCH_S = 0.5  # after a voice onset, its first block past the confirm time within
+# this long asks for a decision
 
 
 @dataclass
@@ -115,8 +116,9 @@ class Pipeline:
                 self._floor_due_s = min(self._floor_due_s, end_s + confirm)
             elif confirm <= block.centre_s - self._onset_s + STAMP_TOLERANCE_S <= FLOOR_WATCH_S:
                 # a gap in the voice may have held the new speech under ``confirm`` at the
-                # due time: each block of it that follows asks again
+                # due time: its first block past ``confirm`` asks again, once
                 self._floor_due_s = min(self._floor_due_s, end_s)
+                self._onset_s = -math.inf
         return vad.voiced
 
     def urgent(self, t_s: float) -> bool:
