@@ -96,6 +96,14 @@ def valid_face(m: FaceMeasurement) -> bool:
         return False
 
 
+def face_arrays(faces: Sequence[FaceMeasurement]) -> np.ndarray:
+    """The faces' (azimuth, elevation, range, origin, covariance row by row) as one (M, 15)
+    array: one conversion per batch for the gating and the updates, not one per field."""
+    rows = [(m.azimuth_rad, m.elevation_rad, m.range_m, *m.origin_m, *m.covariance[0],
+             *m.covariance[1], *m.covariance[2]) for m in faces]
+    return np.array(rows, dtype=float).reshape(-1, 15)
+
+
 def valid_sound(m: SoundMeasurement) -> bool:
     """Finite cone angle within +-pi/2, positive sd, finite origin and a unit axis."""
     try:
@@ -247,7 +255,8 @@ Pairing = tuple[Track | None, FaceMeasurement, str, np.ndarray]
 
 def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates: Gates,
                     batch: int, positions: np.ndarray | None = None,
-                    position_covs: np.ndarray | None = None) -> list[Pairing]:
+                    position_covs: np.ndarray | None = None,
+                    rows: np.ndarray | None = None) -> list[Pairing]:
     """The faces of one camera paired with tracks, each with how it is to be used: 'full'
     (bearing and range), 'bearing' (its bearing gates with a track seen in this or the last
     batch that has no other face of this camera, its range does not: one camera cannot see
@@ -255,8 +264,10 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     the bearing of such a track that has its face: dropped) or 'new' (start a track); and
     the face's covariance as an array. ``batch`` is the number of this face batch;
     ``positions`` (N, 3) and ``position_covs`` (N, 3, 3) the tracks' positions and their
-    covariances stacked, if the caller has them."""
-    r = np.array([m.covariance for m in faces], dtype=float)
+    covariances stacked, and ``rows`` the faces' ``face_arrays``, if the caller has them."""
+    if rows is None:
+        rows = face_arrays(faces)
+    r = rows[:, 6:].reshape(-1, 3, 3)
     cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
         if position_covs is None else position_covs
     spread = np.trace(cov, axis1=1, axis2=2)  # >= the largest eigenvalue
@@ -268,8 +279,7 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
         return [(None, m, "new", r[j]) for j, m in enumerate(faces)]
     if positions is None:
         positions = np.array([tr.kf.x[:3] for tr in all_tracks])
-    origins = np.array([m.origin_m for m in faces], dtype=float)
-    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in faces])
+    origins, z = rows[:, 3:6], rows[:, :3]
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
     d2, cost, d2_bearing = face_gating(positions[direct], cov[direct], origins, z, r_gate,

@@ -41,6 +41,7 @@ import numpy as np
 from attention.association import (
     Gates,
     associate_faces,
+    face_arrays,
     face_position,
     front_bearing,
     side_of,
@@ -236,9 +237,10 @@ class Belief:
             if g > 0:  # the tracks as the previous camera's faces left them
                 x_all, p_all = stack(self._tracks)
                 pos = np.ascontiguousarray(x_all[:, :3])
+            rows = face_arrays(group)
             pairs = associate_faces(self._tracks, group, self.gates,
-                                    self.counts["face_batches"], pos, p_all[:, :3, :3])
-            updates = camera_updates(self._tracks, pairs, x_all, p_all)
+                                    self.counts["face_batches"], pos, p_all[:, :3, :3], rows)
+            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows)
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":

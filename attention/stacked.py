@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from attention.association import Pairing, bearing_range_jacobians
+from attention.association import Pairing, bearing_range_jacobians, face_arrays
 from attention.track import (
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
@@ -75,13 +75,15 @@ FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: re
 
 
 def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
-                 covs: Sequence[np.ndarray]) -> list[FaceUpdate | str]:
+                 covs: Sequence[np.ndarray], rows: np.ndarray | None = None
+                 ) -> list[FaceUpdate | str]:
     """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
     stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
     once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
     set them, None where that would refuse (an unhealthy result), or "iterate" where the
     prediction is off the face by more than ``LINEAR_BEARING_RAD`` (the caller runs
-    ``Track.update_face``, which iterates). Nothing is changed."""
+    ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
+    caller has them (then ``covs`` is not read). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
     idx, hx = [], []
     for k, (xk, m) in enumerate(zip(x.tolist(), faces)):
@@ -92,12 +94,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
             hx.append(h)
     if not idx:
         return out
-    ms = [faces[k] for k in idx]
     x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
-    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in ms])
-    origin = np.array([m.origin_m for m in ms], dtype=float)
+    if rows is None:
+        sel = face_arrays([faces[k] for k in idx])
+        r = np.array([covs[k] for k in idx], dtype=float)
+    else:
+        sel = rows[idx]  # a copy: R is rescaled below
+        r = sel[:, 6:].reshape(-1, 3, 3)
+    z, origin = sel[:, :3], sel[:, 3:6]
     pred = np.array(hx)
-    r = np.array([covs[k] for k in idx], dtype=float)
     # proportional_range: the range sd rescaled from the measured to the predicted range
     scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
     r[:, 2, :] *= scale
@@ -139,18 +144,20 @@ def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
-                   p_all: np.ndarray) -> dict[int, FaceUpdate | str]:
+                   p_all: np.ndarray, rows: np.ndarray | None = None
+                   ) -> dict[int, FaceUpdate | str]:
     """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
-    states and covariances of ``tracks`` stacked, in order."""
+    states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
+    ``face_arrays`` (a pair per face, in order), if the caller has them."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
         return {}  # the track's own update: the same floats, sooner for one
     row = {id(tr): i for i, tr in enumerate(tracks)}
-    rows = [row[id(pairs[k][0])] for k in full]
-    done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],
-                        [pairs[k][3] for k in full])
+    at = [row[id(pairs[k][0])] for k in full]
+    done = face_updates(x_all[at], p_all[at], [pairs[k][1] for k in full],
+                        [pairs[k][3] for k in full], None if rows is None else rows[full])
     return dict(zip(full, done))
 
 
