@@ -158,14 +158,34 @@ def bearing_range_jacobians(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets (dx, dy, dz) (K,) each
     from their camera: (K, 3, 3), with the horizontal distance and the range (K,)."""
-    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    return _jacobians(np.column_stack((dx, dy, dz)))
+
+
+def _jacobians(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``bearing_range_jacobians`` of offsets ``d`` (K, 3), entry by entry the same floats in
+    fewer numpy calls: each row of the Jacobian is one or two calls on (K, 2) or (K, 3)."""
+    sq = d * d
+    rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)
-    r2 = rxy2 + dz * dz
+    r2 = rxy2 + sq[:, 2]
     rng = np.sqrt(r2)
-    h = np.array((-dy / rxy2, dx / rxy2, np.zeros(dx.size),
-                  -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
-                  dx / rng, dy / rng, dz / rng)).T.reshape(-1, 3, 3)
+    h = np.empty((len(d), 3, 3))
+    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (dy, dx) / rxy2
+    h[:, 0, 0] *= -1.0
+    h[:, 0, 2] = 0.0
+    np.multiply(d[:, :2], d[:, 2:], out=h[:, 1, :2])  # -(dx, dy) dz / (r2 rxy)
+    h[:, 1, :2] /= (r2 * rxy)[:, None]
+    h[:, 1, :2] *= -1.0
+    np.divide(rxy, r2, out=h[:, 1, 2])
+    np.divide(d, rng[:, None], out=h[:, 2])
     return h, rxy, rng
+
+
+# S (3x3 symmetric, row-major as 9) -> its cofactors c00, c11, c22, c01, c02, c12: each is
+# S[a] S[b] - S[c] S[d] with (a, b, c, d) the columns of these index rows
+_COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
+                       [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
+_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -186,35 +206,36 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
     sy = positions_m[:, 1:2] - origins_m[None, :, 1]
-    rxy2 = np.maximum(sx**2 + sy**2, 1e-12)
-    daz = (z[None, :, 0] - np.arctan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
-    ha, hb = -sy, sx  # d azimuth / d(x, y), times r_xy^2
-    p = position_covs
-    s_az = (ha * ha * p[:, None, 0, 0] + 2.0 * ha * hb * p[:, None, 0, 1]
-            + hb * hb * p[:, None, 1, 1]) / (rxy2 * rxy2) + r[None, :, 0, 0]
-    with np.errstate(invalid="ignore"):
-        near = daz * daz <= max_gate * s_az
-    ii, jj = np.nonzero(near)
-    if ii.size == 0:
-        return out[0], out[1], out[2]
-    dx, dy, dz = (positions_m[ii] - origins_m[jj]).T  # (K,) each
-    h, rxy, rng = bearing_range_jacobians(dx, dy, dz)
-    s = h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]
-    y0, y1 = (np.array((z[jj, 0] - np.arctan2(dy, dx), z[jj, 1] - np.arctan2(dz, rxy)))
-              + math.pi) % (2.0 * math.pi) - math.pi
-    y2 = z[jj, 2] - rng
-    # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-    s00, s01, s02, _, s11, s12, _, _, s22 = s.reshape(-1, 9).T
-    c00, c11, c22 = s11 * s22 - s12 * s12, s00 * s22 - s02 * s02, s00 * s11 - s01 * s01
-    c01, c02, c12 = s02 * s12 - s01 * s22, s01 * s12 - s02 * s11, s01 * s02 - s00 * s12
-    det = s00 * c00 + s01 * c01 + s02 * c02
+    sx2, sy2 = sx * sx, sy * sy
+    rxy2 = np.maximum(sx2 + sy2, 1e-12)
+    p = position_covs.reshape(-1, 9)
     with np.errstate(all="ignore"):
-        d2 = (y0 * y0 * c00 + y1 * y1 * c11 + y2 * y2 * c22
-              + 2.0 * (y0 * y1 * c01 + y0 * y2 * c02 + y1 * y2 * c12)) / det
-        d2_bearing = (y0 * y0 * s11 - 2.0 * y0 * y1 * s01 + y1 * y1 * s00) / c22
+        daz = (z[None, :, 0] - np.arctan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
+        # h = (-sy, sx) / rxy2: h P h' in the terms (and the rounding) of h_a^2 P00 + 2 h_a
+        # h_b P01 + h_b^2 P11 with h_a = -sy, h_b = sx
+        s_az = (sy2 * p[:, None, 0] - (2.0 * sy) * sx * p[:, None, 1]
+                + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
+        ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
+        if ii.size == 0:
+            return out[0], out[1], out[2]
+        d = positions_m[ii] - origins_m[jj]  # (K, 3)
+        h, rxy, rng = _jacobians(d)
+        s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
+        y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
+                                     rng))
+        y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
+        # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
+        g = s[:, _COFACTORS].reshape(-1, 4, 6)
+        c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
+        det = np.add.reduce(s[:, :3] * c[:, [0, 3, 4]], axis=1)
+        yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
+        q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
+        t = q * c
+        d2 = (np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1)) / det
+        d2_bearing = (q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0]) / c[:, 2]
         cost = d2 + np.log(det)
-    ok = (det > 0.0) & (c22 > 0.0) & (s00 > 0.0) & np.isfinite(cost) & (d2 >= 0.0) \
-        & (d2_bearing >= 0.0)
+        ok = ((np.minimum(np.minimum(det, c[:, 2]), s[:, 0]) > 0.0) & np.isfinite(cost)
+              & (np.minimum(d2, d2_bearing) >= 0.0))
     if ok.all():
         out[:, ii, jj] = (d2, cost, d2_bearing)
     else:
