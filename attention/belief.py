@@ -41,13 +41,12 @@ import numpy as np
 from attention.association import (
     Gates,
     associate_faces,
-    face_arrays,
     face_position,
     front_bearing,
     side_of,
-    valid_face,
     valid_sound,
 )
+from attention.face_batch import valid_faces
 from attention.stacked import apply_face, camera_updates, predict_all, stack
 from attention.track import (
     MIN_COS_CONE,
@@ -217,7 +216,7 @@ class Belief:
     def _faces(self, stamp_s: float, measurements: tuple[FaceMeasurement, ...],
                views: tuple[CameraView, ...]) -> None:
         self.counts["face_batches"] += 1
-        valid = [m for m in measurements if valid_face(m)]
+        valid, face_rows = valid_faces(measurements)
         self.counts["rejected"] += len(measurements) - len(valid)
         self.counts["faces"] += len(valid)
         stacked = self._advance(stamp_s)
@@ -230,14 +229,17 @@ class Belief:
             seen |= v.sees_many(pos) & ~hidden_behind(pos, v.origin_m, fronts,
                                                       self.settings.occlusion_radius_m)
         hit: set[int] = set()
-        by_camera: dict[str, list[FaceMeasurement]] = {}
-        for m in valid:
-            by_camera.setdefault(m.camera, []).append(m)
-        for g, group in enumerate(by_camera.values()):
+        by_camera: dict[str, list[int]] = {}
+        for j, m in enumerate(valid):
+            by_camera.setdefault(m.camera, []).append(j)
+        for g, at in enumerate(by_camera.values()):
             if g > 0:  # the tracks as the previous camera's faces left them
                 x_all, p_all = stack(self._tracks)
                 pos = np.ascontiguousarray(x_all[:, :3])
-            rows = face_arrays(group)
+            if len(at) == len(valid):
+                group, rows = valid, face_rows
+            else:
+                group, rows = [valid[j] for j in at], face_rows[at]
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3], rows)
             updates = camera_updates(self._tracks, pairs, x_all, p_all, rows)
