@@ -158,18 +158,21 @@ def bearing_range_jacobians(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets (dx, dy, dz) (K,) each
     from their camera: (K, 3, 3), with the horizontal distance and the range (K,)."""
-    return _jacobians(np.column_stack((dx, dy, dz)))
+    return offset_jacobians(np.column_stack((dx, dy, dz)))
 
 
-def _jacobians(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``bearing_range_jacobians`` of offsets ``d`` (K, 3), entry by entry the same floats in
-    fewer numpy calls: each row of the Jacobian is one or two calls on (K, 2) or (K, 3)."""
+    fewer numpy calls (each row of the Jacobian one or two calls); written into the first
+    three columns of ``h`` (K, 3, >= 3) if given."""
     sq = d * d
     rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)
     r2 = rxy2 + sq[:, 2]
     rng = np.sqrt(r2)
-    h = np.empty((len(d), 3, 3))
+    if h is None:
+        h = np.empty((len(d), 3, 3))
     np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (dy, dx) / rxy2
     h[:, 0, 0] *= -1.0
     h[:, 0, 2] = 0.0
@@ -177,7 +180,7 @@ def _jacobians(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     h[:, 1, :2] /= (r2 * rxy)[:, None]
     h[:, 1, :2] *= -1.0
     np.divide(rxy, r2, out=h[:, 1, 2])
-    np.divide(d, rng[:, None], out=h[:, 2])
+    np.divide(d, rng[:, None], out=h[:, 2, :3])
     return h, rxy, rng
 
 
@@ -219,7 +222,7 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         if ii.size == 0:
             return out[0], out[1], out[2]
         d = positions_m[ii] - origins_m[jj]  # (K, 3)
-        h, rxy, rng = _jacobians(d)
+        h, rxy, rng = offset_jacobians(d)
         s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
@@ -291,19 +294,23 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     r = rows[:, 6:].reshape(-1, 3, 3)
     cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
         if position_covs is None else position_covs
-    spread = np.trace(cov, axis1=1, axis2=2)  # >= the largest eigenvalue
-    direct = [k for k, tr in enumerate(all_tracks)
-              if tr.unseen_speaker or tr.status == "tentative"
-              or spread[k] <= REACQUIRE_SIGMA_M**2]
-    tracks = [all_tracks[k] for k in direct]
-    if not tracks:
+    # the trace (>= the largest eigenvalue), summed in np.trace's order
+    spread = (cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]).tolist()
+    limit = REACQUIRE_SIGMA_M**2
+    direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread))
+              if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
+    if not direct:
         return [(None, m, "new", r[j]) for j, m in enumerate(faces)]
     if positions is None:
         positions = np.array([tr.kf.x[:3] for tr in all_tracks])
-    origins, z = rows[:, 3:6], rows[:, :3]
+    if len(direct) == len(all_tracks):
+        tracks = all_tracks
+    else:
+        tracks = [all_tracks[k] for k in direct]
+        positions, cov = positions[direct], cov[direct]
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
-    d2, cost, d2_bearing = face_gating(positions[direct], cov[direct], origins, z, r_gate,
+    d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
                                        max(gates.face, gates.exclusion))
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
     taken = set(pairs.values())

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from attention.association import MAX_RANGE_M, face_arrays, valid_face
-from attention.track import MIN_CORRELATION_DET
+from attention.stacked import well_conditioned_all
 from perception.measurements import FaceMeasurement
 
 
@@ -47,15 +47,3 @@ def valid_faces(faces: Sequence[FaceMeasurement]
         return list(faces), a[:, 1:]
     keep = ok.tolist()
     return [m for m, k in zip(faces, keep) if k], a[ok, 1:]
-
-
-def well_conditioned_all(a: np.ndarray) -> np.ndarray:
-    """``track.well_conditioned`` of (K, 3, 3) matrices (the same floats): a boolean (K,)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a.reshape(-1, 9).T
-    with np.errstate(all="ignore"):
-        d01 = a00 * a11
-        m2 = (d01 - a01 * a10) / d01
-        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-               + a02 * (a10 * a21 - a11 * a20)) / (d01 * a22)
-        return ((a00 > 0.0) & (a11 > 0.0) & (a22 > 0.0) & (m2 > MIN_CORRELATION_DET)
-                & (det > MIN_CORRELATION_DET))

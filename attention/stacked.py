@@ -16,13 +16,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from attention.association import Pairing, bearing_range_jacobians, face_arrays
+from attention.association import Pairing, face_arrays, offset_jacobians
 from attention.track import (
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
     MotionModel,
     Track,
-    face_hx_floats,
 )
 from perception.measurements import FaceMeasurement
 
@@ -60,15 +59,35 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = p[:, :3, :3].reshape(-1, 9).T
     with np.errstate(all="ignore"):
-        m2 = (a00 * a11 - a01 * a10) / (a00 * a11)
-        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-               + a02 * (a10 * a21 - a11 * a20)) / (a00 * a11 * a22)
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
                 & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
-                & (m2 > MIN_CORRELATION_DET) & (det > MIN_CORRELATION_DET))
+                & _minors_ok(p[:, :3, :3].reshape(-1, 9)))
+
+
+# the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
+# (row-major as 9): a[i] a[j] - a[k] a[l] with (i, j, k, l) the columns of these rows
+_MINORS = np.array([[4, 3, 3], [8, 8, 7], [5, 5, 4], [7, 6, 6]]).ravel()
+
+
+def _minors_ok(a: np.ndarray) -> np.ndarray:
+    """The leading minors of the correlation matrices of (K, 9) matrices (row-major) exceed
+    ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
+    checked here)."""
+    a00, a01, a10, a11, a22 = a[:, 0], a[:, 1], a[:, 3], a[:, 4], a[:, 8]
+    d01 = a00 * a11
+    g = a[:, _MINORS].reshape(-1, 4, 3)
+    t = a[:, :3] * (g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3])
+    return (((d01 - a01 * a10) / d01 > MIN_CORRELATION_DET)
+            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a22) > MIN_CORRELATION_DET))
+
+
+def well_conditioned_all(a: np.ndarray) -> np.ndarray:
+    """``track.well_conditioned`` of (K, 3, 3) matrices (the same floats): a boolean (K,)."""
+    a9 = a.reshape(-1, 9)
+    with np.errstate(all="ignore"):
+        return (a9[:, [0, 4, 8]].min(axis=1) > 0.0) & _minors_ok(a9)
 
 
 FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: refused
@@ -85,22 +104,27 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
     caller has them (then ``covs`` is not read). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
+    if rows is None:
+        rows = face_arrays(faces)
+        covs_given = True
+    else:
+        covs_given = False
     idx, hx = [], []
-    for k, (xk, m) in enumerate(zip(x.tolist(), faces)):
-        h = face_hx_floats(xk, m.origin_m)
-        if (abs((m.azimuth_rad - h[0] + math.pi) % TWO_PI - math.pi) <= LINEAR_BEARING_RAD
-                and abs(m.elevation_rad - h[1]) <= LINEAR_BEARING_RAD):
+    lim = LINEAR_BEARING_RAD
+    for k, (xk, f) in enumerate(zip(x.tolist(), rows.tolist())):
+        # face_hx_floats, inline: the same floats
+        dx, dy, dz = xk[0] - f[3], xk[1] - f[4], xk[2] - f[5]
+        rxy = math.hypot(dx, dy)
+        az, el = math.atan2(dy, dx), math.atan2(dz, rxy)
+        if abs((f[0] - az + math.pi) % TWO_PI - math.pi) <= lim and abs(f[1] - el) <= lim:
             idx.append(k)
-            hx.append(h)
+            hx.append((az, el, math.sqrt(rxy * rxy + dz * dz)))
     if not idx:
         return out
     x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
-    if rows is None:
-        sel = face_arrays([faces[k] for k in idx])
-        r = np.array([covs[k] for k in idx], dtype=float)
-    else:
-        sel = rows[idx]  # a copy: R is rescaled below
-        r = sel[:, 6:].reshape(-1, 3, 3)
+    sel = rows[idx]  # a copy: R is rescaled below
+    r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
+        else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
     pred = np.array(hx)
     # proportional_range: the range sd rescaled from the measured to the predicted range
@@ -121,16 +145,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
     ok = healthy_all(x1, p1).tolist()
-    for j, k in enumerate(idx):
-        out[k] = (x1[j], p1[j]) if ok[j] else None
+    for k, xj, pj, good in zip(idx, x1, p1, ok):
+        out[k] = (xj, pj) if good else None
     return out
 
 
 def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
     """``face_jacobian`` for stacked states (N, 6) and origins (N, 3): (N, 3, 6)."""
-    dx, dy, dz = x[:, 0] - origin_m[:, 0], x[:, 1] - origin_m[:, 1], x[:, 2] - origin_m[:, 2]
     h = np.zeros((len(x), 3, 6))
-    h[:, :, :3] = bearing_range_jacobians(dx, dy, dz)[0]
+    offset_jacobians(x[:, :3] - origin_m, h)
     return h
 
 
