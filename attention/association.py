@@ -189,6 +189,7 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
 _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
 _PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
+_DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -230,7 +231,7 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
         g = s[:, _COFACTORS].reshape(-1, 4, 6)
         c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
-        det = np.add.reduce(s[:, :3] * c[:, [0, 3, 4]], axis=1)
+        det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
         yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
         t = q * c

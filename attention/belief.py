@@ -224,10 +224,10 @@ class Belief:
         x_all, p_all = stacked if stacked is not None else stack(old)
         pos = np.ascontiguousarray(x_all[:, :3])
         seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
-        fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
+        fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
         for v in views:
-            seen |= v.sees_many(pos) & ~hidden_behind(pos, v.origin_m, fronts,
-                                                      self.settings.occlusion_radius_m)
+            seen = seen | (v.sees_many(pos) & ~hidden_behind(
+                pos, v.origin_m, fronts, self.settings.occlusion_radius_m))
         hit: set[int] = set()
         by_camera: dict[str, list[int]] = {}
         for j, m in enumerate(valid):

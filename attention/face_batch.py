@@ -10,8 +10,25 @@ from collections.abc import Sequence
 import numpy as np
 
 from attention.association import MAX_RANGE_M, face_arrays, valid_face
-from attention.stacked import well_conditioned_all
+from attention.stacked import conditioned_minors
 from perception.measurements import FaceMeasurement
+
+_BIG = float(np.finfo(float).max)  # v <= this: v is finite (and v > -inf)
+_FOUR_PI = 4.0 * math.pi
+# valid_face's bounds on each column of the batch's array as LOW < v <= HIGH (a bound
+# that valid_face takes as inclusive below, or exclusive above, is moved by one float):
+# stamp, azimuth, elevation, range, origin x y z, then the covariance row by row (its
+# diagonal as plausible_covariance bounds it; the range variance's range-relative bounds
+# and the symmetry and conditioning tests are separate)
+_LOW = np.array([-math.inf, np.nextafter(-_FOUR_PI, -math.inf), -0.5 * math.pi, 0.0,
+                 *[np.nextafter(-MAX_RANGE_M, -math.inf)] * 3,
+                 np.nextafter(1e-12, 0.0), -math.inf, -math.inf,
+                 -math.inf, np.nextafter(1e-12, 0.0), -math.inf,
+                 -math.inf, -math.inf, 0.0])
+_HIGH = np.array([_BIG, _FOUR_PI, np.nextafter(0.5 * math.pi, 0.0), MAX_RANGE_M,
+                  MAX_RANGE_M, MAX_RANGE_M, MAX_RANGE_M,
+                  0.25, _BIG, _BIG, _BIG, 0.25, _BIG, _BIG, _BIG, _BIG])
+_UPPER, _LOWER = np.array([8, 9, 12]), np.array([10, 13, 14])  # a01 a02 a12, a10 a20 a21
 
 
 def valid_faces(faces: Sequence[FaceMeasurement]
@@ -32,17 +49,14 @@ def valid_faces(faces: Sequence[FaceMeasurement]
     if a is None or a.dtype != np.float64 or a.shape != (len(faces), 16):
         kept = [m for m in faces if valid_face(m)]
         return kept, face_arrays(kept)
-    _, az, el, rng, _, _, _, c00, c01, c02, c10, c11, c12, c20, c21, c22 = a.T
+    rng, c00, c11, c22 = a[:, 3], a[:, 7], a[:, 11], a[:, 15]
     with np.errstate(all="ignore"):
-        tol = 1e-9 * (np.abs(c00) + np.abs(c11) + np.abs(c22))
-        ok = (np.isfinite(a).all(axis=1) & (rng > 0.0) & (rng <= MAX_RANGE_M)
-              & (np.abs(el) < 0.5 * math.pi) & (np.abs(az) <= 4.0 * math.pi)
-              & (np.abs(a[:, 4:7]).max(axis=1) <= MAX_RANGE_M)
-              & (np.abs(c01 - c10) <= tol) & (np.abs(c02 - c20) <= tol)
-              & (np.abs(c12 - c21) <= tol)
-              & (c00 >= 1e-12) & (c00 <= 0.25) & (c11 >= 1e-12) & (c11 <= 0.25)
+        ok = (((a > _LOW) & (a <= _HIGH)).all(axis=1)
               & ((1e-5 * rng) ** 2 <= c22) & (c22 <= rng**2)
-              & well_conditioned_all(a[:, 7:].reshape(-1, 3, 3)))
+              # symmetric: c00, c11 and c22 are positive here, their abs() themselves
+              & (np.abs(a[:, _UPPER] - a[:, _LOWER]) <= (1e-9 * (c00 + c11 + c22))[:, None]
+                 ).all(axis=1)
+              & conditioned_minors(a[:, 7:]))
     if ok.all():
         return list(faces), a[:, 1:]
     keep = ok.tolist()

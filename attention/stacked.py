@@ -18,6 +18,7 @@ import numpy as np
 
 from attention.association import Pairing, face_arrays, offset_jacobians
 from attention.track import (
+    COAST_AFTER_S,
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
     MotionModel,
@@ -41,7 +42,8 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
     for tr in tracks:
         dt = t_s - tr.t_s
         if dt > 0.0:
-            groups.setdefault((dt, tr.coasting(t_s)), []).append(tr)
+            # Track.coasting, inline
+            groups.setdefault((dt, t_s - tr.last_seen_s > COAST_AFTER_S), []).append(tr)
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
@@ -63,15 +65,16 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
                 & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
-                & _minors_ok(p[:, :3, :3].reshape(-1, 9)))
+                & conditioned_minors(p[:, :3, :3].reshape(-1, 9)))
 
 
 # the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
 # (row-major as 9): a[i] a[j] - a[k] a[l] with (i, j, k, l) the columns of these rows
 _MINORS = np.array([[4, 3, 3], [8, 8, 7], [5, 5, 4], [7, 6, 6]]).ravel()
+_DIAGONAL = np.array([0, 4, 8])
 
 
-def _minors_ok(a: np.ndarray) -> np.ndarray:
+def conditioned_minors(a: np.ndarray) -> np.ndarray:
     """The leading minors of the correlation matrices of (K, 9) matrices (row-major) exceed
     ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
     checked here)."""
@@ -87,7 +90,7 @@ def well_conditioned_all(a: np.ndarray) -> np.ndarray:
     """``track.well_conditioned`` of (K, 3, 3) matrices (the same floats): a boolean (K,)."""
     a9 = a.reshape(-1, 9)
     with np.errstate(all="ignore"):
-        return (a9[:, [0, 4, 8]].min(axis=1) > 0.0) & _minors_ok(a9)
+        return (a9[:, _DIAGONAL].min(axis=1) > 0.0) & conditioned_minors(a9)
 
 
 FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: refused
@@ -179,7 +182,9 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
         return {}  # the track's own update: the same floats, sooner for one
     row = {id(tr): i for i, tr in enumerate(tracks)}
     at = [row[id(pairs[k][0])] for k in full]
-    done = face_updates(x_all[at], p_all[at], [pairs[k][1] for k in full],
+    if at != list(range(len(tracks))):  # else every track in order: no copies
+        x_all, p_all = x_all[at], p_all[at]
+    done = face_updates(x_all, p_all, [pairs[k][1] for k in full],
                         [pairs[k][3] for k in full], None if rows is None else rows[full])
     return dict(zip(full, done))
 

@@ -63,11 +63,11 @@ class CameraView:
         loc = (pts - np.asarray(self.origin_m)) @ np.asarray(self.rotation)
         x = loc[:, 0]
         m = self.margin_m
+        tans = np.array((math.tan(0.5 * self.hfov_rad), math.tan(0.5 * self.vfov_rad)))
         with np.errstate(invalid="ignore"):
             return ((x > 0.0)
                     & (np.einsum("ij,ij->i", loc, loc) <= self.max_range_m**2)
-                    & (np.abs(loc[:, 1]) + m <= x * math.tan(0.5 * self.hfov_rad))
-                    & (np.abs(loc[:, 2]) + m <= x * math.tan(0.5 * self.vfov_rad)))
+                    & (np.abs(loc[:, 1:]) + m <= x[:, None] * tans).all(axis=1))
 
 
 def hidden_behind(points_m: np.ndarray, origin_m: Sequence[float], occluders: np.ndarray,
@@ -86,7 +86,7 @@ def hidden_behind(points_m: np.ndarray, origin_m: Sequence[float], occluders: np
         near = dist[idx]
         cos_limit = near / np.sqrt(near * near + radius_m * radius_m)  # the radius's angle
         nearer = near[None, :] < dist[:, None]
-        return np.any(nearer & (cos > cos_limit[None, :]), axis=1)
+        return (nearer & (cos > cos_limit[None, :])).any(axis=1)
 
 
 @lru_cache(maxsize=32)
