@@ -317,9 +317,9 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []
-    for j, m in enumerate(faces):
+    for j, (m, rj) in enumerate(zip(faces, r)):
         if j in pairs:
-            out.append((tracks[pairs[j]], m, "full", r[j]))
+            out.append((tracks[pairs[j]], m, "full", rj))
             continue
         if current is None:
             current = np.array([tr.hit_batch >= batch - 1 for tr in tracks])

@@ -258,7 +258,10 @@ class Belief:
                     tr.unseen_speaker = False
                     self.counts["takeovers"] += 1
                     hit.add(tr.id)
-                elif apply_face(tr, m, kind, r, updates.get(k, "iterate")):
+                elif type(done := updates.get(k, "iterate")) is tuple:  # stacked, and taken
+                    tr.kf.x, tr.kf.P = done
+                    hit.add(tr.id)
+                elif apply_face(tr, m, kind, r, done):
                     hit.add(tr.id)
                     if kind == "bearing":
                         self.counts["range_outliers"] += 1
@@ -347,18 +350,19 @@ class Belief:
         s = self.settings
         dead: set[int] = set()
         done: set[int] = set()  # found again by a merge in this batch: no miss
-        for tr, in_view in zip(tracks, seen):
+        batch = self.counts["face_batches"]
+        for tr, in_view in zip(tracks, seen.tolist()):
             if tr.id in dead or tr.id in done:
                 continue
             if tr.id in hit:
-                tr.hit_batch = self.counts["face_batches"]
+                tr.hit_batch = batch
                 tr.chances.append(True)
                 tr.misses = 0
                 tr.last_seen_s = stamp_s
                 if tr.status == "lost":
                     tr.status = "confirmed"
                     self.counts["found_again"] += 1
-                if self._promote(tr):
+                if tr.status == "tentative" and self._promote(tr):
                     found = self._reacquire(tr, stamp_s, hit)
                     if found is not None:
                         dead.add(tr.id)

@@ -184,8 +184,11 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     at = [row[id(pairs[k][0])] for k in full]
     if at != list(range(len(tracks))):  # else every track in order: no copies
         x_all, p_all = x_all[at], p_all[at]
-    done = face_updates(x_all, p_all, [pairs[k][1] for k in full],
-                        [pairs[k][3] for k in full], None if rows is None else rows[full])
+    faces = [pairs[k][1] for k in full]
+    if rows is None:
+        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full])
+    else:
+        done = face_updates(x_all, p_all, faces, (), rows[full])
     return dict(zip(full, done))
 
 
