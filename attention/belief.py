@@ -222,12 +222,8 @@ class Belief:
         stacked = self._advance(stamp_s)
         old = list(self._tracks)
         x_all, p_all = stacked if stacked is not None else stack(old)
-        pos = np.ascontiguousarray(x_all[:, :3])
-        seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
+        pos = predicted = np.ascontiguousarray(x_all[:, :3])
         fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
-        for v in views:
-            seen = seen | (v.sees_many(pos) & ~hidden_behind(
-                pos, v.origin_m, fronts, self.settings.occlusion_radius_m))
         hit: set[int] = set()
         by_camera: dict[str, list[int]] = {}
         for j, m in enumerate(valid):
@@ -270,6 +266,13 @@ class Belief:
                     continue
                 if m.mouth_activity is not None:
                     tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
+        # a chance for the tracks not hit: predicted inside a view, not hidden (when every
+        # track was hit, nobody needs it)
+        seen = np.zeros(len(old), dtype=bool)
+        if any(tr.id not in hit for tr in old):
+            for v in views:
+                seen = seen | (v.sees_many(predicted) & ~hidden_behind(
+                    predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
         self._life_cycle(stamp_s, old, hit, seen)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:
