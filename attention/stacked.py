@@ -112,24 +112,27 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         covs_given = True
     else:
         covs_given = False
-    idx, hx = [], []
+    # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
+    # (numpy's round differently in the last bit), the rest the same floats in numpy
+    d = x[:, :3] - rows[:, 3:6]
+    dx, dy, dz = d.T.tolist()
+    rxy = list(map(math.hypot, dx, dy))
+    hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
+    hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
     lim = LINEAR_BEARING_RAD
-    for k, (xk, f) in enumerate(zip(x.tolist(), rows.tolist())):
-        # face_hx_floats, inline: the same floats
-        dx, dy, dz = xk[0] - f[3], xk[1] - f[4], xk[2] - f[5]
-        rxy = math.hypot(dx, dy)
-        az, el = math.atan2(dy, dx), math.atan2(dz, rxy)
-        if abs((f[0] - az + math.pi) % TWO_PI - math.pi) <= lim and abs(f[1] - el) <= lim:
-            idx.append(k)
-            hx.append((az, el, math.sqrt(rxy * rxy + dz * dz)))
-    if not idx:
-        return out
-    x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
-    sel = rows[idx]  # a copy: R is rescaled below
+    linear = ((np.abs((rows[:, 0] - hx[0] + math.pi) % TWO_PI - math.pi) <= lim)
+              & (np.abs(rows[:, 1] - hx[1]) <= lim))
+    if linear.all():
+        idx: list[int] = list(range(len(faces)))
+        x0, p0, sel, pred = x, p, rows.copy(), hx.T  # a copy: R is rescaled below
+    else:
+        idx = np.flatnonzero(linear).tolist()
+        if not idx:
+            return out
+        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx.T[idx]
     r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
         else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
-    pred = np.array(hx)
     # proportional_range: the range sd rescaled from the measured to the predicted range
     scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
     r[:, 2, :] *= scale
