@@ -47,7 +47,7 @@ from attention.association import (
     valid_sound,
 )
 from attention.face_batch import valid_faces
-from attention.stacked import apply_face, camera_updates, predict_all, stack
+from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
 from attention.track import (
     MIN_COS_CONE,
     UNSEEN_HEIGHT_SIGMA_M,
@@ -162,6 +162,7 @@ class Belief:
         self._queue: list[tuple[float, int, str, tuple]] = []
         self._seq = 0
         self._newest_s = -math.inf
+        self._rows: Rows | None = None  # the last stacked face update of every track
 
     # --- input, in stamp order -------------------------------------------------------
 
@@ -209,7 +210,7 @@ class Belief:
         """Predict every track to ``t_s``; their states and covariances stacked, if
         ``predict_all`` gives them."""
         self.t_s = t_s
-        return predict_all(self._tracks, t_s, self.model)
+        return predict_all(self._tracks, t_s, self.model, self._rows)
 
     # --- faces -------------------------------------------------------------------------
 
@@ -238,7 +239,9 @@ class Belief:
                 group, rows = [valid[j] for j in at], face_rows[at]
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3], rows)
-            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows)
+            rows_out: list = []
+            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows, rows_out)
+            self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":

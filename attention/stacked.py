@@ -29,12 +29,18 @@ from perception.measurements import FaceMeasurement
 TWO_PI = 2.0 * math.pi
 
 
-def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
-                ) -> tuple[np.ndarray, np.ndarray] | None:
+Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
+
+
+def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
+                rows: Rows | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
-    them were predicted together (the usual case), else None."""
+    them were predicted together (the usual case), else None. ``rows``: stacked states and
+    covariances and their row views (``face_updates``' ``rows_out``); where every track
+    still holds exactly those views, in order, they are taken as they are, not stacked
+    again."""
     if len(tracks) == 1:  # one person: the track's own prediction, the same floats
         tracks[0].predict_to(t_s, model)
         return None
@@ -47,8 +53,14 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
-        x = (f @ np.array([tr.kf.x for tr in group])[..., None])[..., 0]
-        p = f @ np.array([tr.kf.P for tr in group]) @ f.T + q
+        if rows is not None and len(group) == len(rows[2]) and all(
+                tr.kf.x is a and tr.kf.P is b for tr, a, b in zip(group, rows[2], rows[3])):
+            xs, ps = rows[0], rows[1]
+        else:
+            xs = np.array([tr.kf.x for tr in group])
+            ps = np.array([tr.kf.P for tr in group])
+        x = (f @ xs[..., None])[..., 0]
+        p = f @ ps @ f.T + q
         for tr, xi, pi in zip(group, x, p):
             tr.kf.x, tr.kf.P = xi, pi
             tr.t_s = t_s
@@ -97,15 +109,17 @@ FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: re
 
 
 def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
-                 covs: Sequence[np.ndarray], rows: np.ndarray | None = None
-                 ) -> list[FaceUpdate | str]:
+                 covs: Sequence[np.ndarray], rows: np.ndarray | None = None,
+                 rows_out: list | None = None) -> list[FaceUpdate | str]:
     """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
     stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
     once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
     set them, None where that would refuse (an unhealthy result), or "iterate" where the
     prediction is off the face by more than ``LINEAR_BEARING_RAD`` (the caller runs
     ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
-    caller has them (then ``covs`` is not read). Nothing is changed."""
+    caller has them (then ``covs`` is not read). When every pair is updated here,
+    ``rows_out`` (if given) gets the new states and covariances stacked and the views
+    returned for them (``predict_all``'s ``rows``). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
     if rows is None:
         rows = face_arrays(faces)
@@ -151,8 +165,11 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
     ok = healthy_all(x1, p1).tolist()
-    for k, xj, pj, good in zip(idx, x1, p1, ok):
+    xv, pv = list(x1), list(p1)
+    for k, xj, pj, good in zip(idx, xv, pv, ok):
         out[k] = (xj, pj) if good else None
+    if rows_out is not None and len(idx) == len(faces) and all(ok):
+        rows_out.extend((x1, p1, xv, pv))
     return out
 
 
@@ -173,12 +190,13 @@ def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
-                   p_all: np.ndarray, rows: np.ndarray | None = None
-                   ) -> dict[int, FaceUpdate | str]:
+                   p_all: np.ndarray, rows: np.ndarray | None = None,
+                   rows_out: list | None = None) -> dict[int, FaceUpdate | str]:
     """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
-    ``face_arrays`` (a pair per face, in order), if the caller has them."""
+    ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
+    ``face_updates``, when the pairs update every track, in order."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
@@ -186,12 +204,12 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     row = {id(tr): i for i, tr in enumerate(tracks)}
     at = [row[id(pairs[k][0])] for k in full]
     if at != list(range(len(tracks))):  # else every track in order: no copies
-        x_all, p_all = x_all[at], p_all[at]
+        x_all, p_all, rows_out = x_all[at], p_all[at], None
     faces = [pairs[k][1] for k in full]
     if rows is None:
-        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full])
+        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out)
     else:
-        done = face_updates(x_all, p_all, faces, (), rows[full])
+        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out)
     return dict(zip(full, done))
 
 
