@@ -235,15 +235,19 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
         t = q * c
-        d2 = (np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1)) / det
-        d2_bearing = (q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0]) / c[:, 2]
-        cost = d2 + np.log(det)
-        ok = ((np.minimum(np.minimum(det, c[:, 2]), s[:, 0]) > 0.0) & np.isfinite(cost)
+        vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
+        d2 = np.divide(np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1),
+                       det, out=vals[0])
+        d2_bearing = np.divide(q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0],
+                               c[:, 2], out=vals[2])
+        cost = np.add(d2, np.log(det), out=vals[1])
+        # a finite cost has det S > 0 (its log is finite)
+        ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
     if ok.all():
-        out[:, ii, jj] = (d2, cost, d2_bearing)
+        out[:, ii, jj] = vals
     else:
-        out[:, ii[ok], jj[ok]] = np.array((d2, cost, d2_bearing))[:, ok]
+        out[:, ii[ok], jj[ok]] = vals[:, ok]
     return out[0], out[1], out[2]
 
 
