@@ -38,26 +38,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from attention.association import (
-    Gates,
-    associate_faces,
-    face_position,
-    front_bearing,
-    side_of,
-    valid_sound,
-)
+from attention.association import Gates, associate_faces, face_position, valid_sound
+from attention.belief_voice import VoiceSteps
 from attention.face_batch import valid_faces
 from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
-from attention.track import (
-    MIN_COS_CONE,
-    UNSEEN_HEIGHT_SIGMA_M,
-    MotionModel,
-    Track,
-    cone_hx,
-    healthy,
-)
+from attention.track import MotionModel, Track, healthy
 from attention.visibility import CameraView, hidden_behind
-from attention.voice import VoiceAttribution, VoiceSettings, visible
+from attention.voice import VoiceAttribution, VoiceSettings
 from config.schema import Belief as BeliefSettings
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
@@ -127,7 +114,7 @@ def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
-class Belief:
+class Belief(VoiceSteps):
     """Where the people around the robot are, in the global frame, and who is speaking.
 
     ``reorder_window_s`` > 0 holds measurements back that long (by their stamps) and applies
@@ -437,80 +424,6 @@ class Belief:
         for other in credit.also:  # a second talker the voice's direction does not show
             if other in self._tracks:
                 self._credit(other, m, cone=False)
-
-    def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
-        """Update a track with the block's cone angle; a hypothesis keeps its assumed range
-        and height, on its side of the microphones."""
-        s = self.settings
-        side = side_of(tr.kf.x, m)
-        if not tr.update_cone(m.cone_angle_rad, m.sigma_rad, m.origin_m, m.axis_m):
-            self.counts["refused_updates"] += 1
-            return
-        if tr.unseen_speaker:
-            tr.anchor(m.origin_m, s.unseen_speaker_distance_m, s.person_height_m)
-            if side * side_of(tr.kf.x, m) < 0.0:  # stepped past endfire: stay on its side
-                tr.reflect(m.origin_m, m.axis_m)
-        tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
-
-    def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
-        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
-        ``cone``: the block's direction is this track's."""
-        if m.stamp_s > tr.speaking_until_s:
-            tr.voice_onset_s = m.stamp_s
-            self.counts["voice_onsets"] += 1
-        tr.last_voice_s = m.stamp_s
-        tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
-        if cone:
-            tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
-            tr.voice_cones.append(m.cone_angle_rad)
-
-    def _merge_voice(self, hypothesis: Track, face: Track) -> None:
-        """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's
-        track (the caller removes the hypothesis)."""
-        face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
-            if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
-        face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)
-        face.speaking_until_s = max(face.speaking_until_s, hypothesis.speaking_until_s)
-        self.voices.merge(hypothesis.id, face.id)
-        self.counts["merged"] += 1
-
-    def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
-        """The visible face track nearest the hypothesis' recent voice cones, if one lies
-        within ``mirror_clearance_rad`` of any of them; None if none does."""
-        if hypothesis.mic is None or not hypothesis.voice_cones:
-            return None
-        origin, axis = hypothesis.mic
-        best, best_gap = None, self.settings.mirror_clearance_rad
-        for tr in self._tracks:
-            if tr is hypothesis or not visible(tr, t_s):
-                continue
-            cone = float(cone_hx(tr.kf.x, origin, axis)[0])
-            gap = min(abs(cone - c) for c in hypothesis.voice_cones)
-            if gap <= best_gap:
-                best, best_gap = tr, gap
-        return best
-
-    def _unseen_speaker(self, m: SoundMeasurement) -> Track:
-        """A speaker heard but not seen: on the front bearing at the usual distance and
-        height, uncertain mostly along the bearing."""
-        s = self.settings
-        d = s.unseen_speaker_distance_m
-        az = front_bearing(m, d, s.person_height_m)
-        ca, sa = math.cos(az), math.sin(az)
-        pos = np.array([m.origin_m[0] + d * ca, m.origin_m[1] + d * sa, s.person_height_m])
-        sigma_bearing = m.sigma_rad / max(math.cos(m.cone_angle_rad), MIN_COS_CONE)
-        rot = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
-        local = np.diag([s.unseen_speaker_range_sigma_m**2, (d * sigma_bearing) ** 2,
-                         UNSEEN_HEIGHT_SIGMA_M**2])
-        tr = Track(self._next_id, m.stamp_s, pos, rot @ local @ rot.T,
-                   self.model.initial_velocity_cov, s.confirm_window)
-        tr.chances.clear()  # heard, not seen: no hit yet
-        tr.unseen_speaker = True
-        self._next_id += 1
-        self._tracks.append(tr)
-        self.counts["created"] += 1
-        self.counts["unseen_speakers"] += 1
-        return tr
 
     # --- output ------------------------------------------------------------------------
 

@@ -1,0 +1,101 @@
+"""The belief's steps for voiced sound blocks once their speaker is credited: the cone-angle
+update, marking a track speaking, handing a heard speaker's voice over to a face, and
+starting an "unseen speaker" hypothesis (``attention.belief``, whose ``Belief`` takes these
+as a mixin: they read and change its tracks and counts)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from attention.association import front_bearing, side_of
+from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track, cone_hx
+from attention.voice import VoiceAttribution, visible
+from config.schema import Belief as BeliefSettings
+from perception.measurements import SoundMeasurement
+
+
+class VoiceSteps:
+    """The sound-side methods of ``attention.belief.Belief`` (state kept by ``Belief``)."""
+
+    settings: BeliefSettings
+    model: MotionModel
+    voices: VoiceAttribution
+    counts: dict[str, int]
+    _tracks: list[Track]
+    _next_id: int
+
+    def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
+        """Update a track with the block's cone angle; a hypothesis keeps its assumed range
+        and height, on its side of the microphones."""
+        s = self.settings
+        side = side_of(tr.kf.x, m)
+        if not tr.update_cone(m.cone_angle_rad, m.sigma_rad, m.origin_m, m.axis_m):
+            self.counts["refused_updates"] += 1
+            return
+        if tr.unseen_speaker:
+            tr.anchor(m.origin_m, s.unseen_speaker_distance_m, s.person_height_m)
+            if side * side_of(tr.kf.x, m) < 0.0:  # stepped past endfire: stay on its side
+                tr.reflect(m.origin_m, m.axis_m)
+        tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
+
+    def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
+        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
+        ``cone``: the block's direction is this track's."""
+        if m.stamp_s > tr.speaking_until_s:
+            tr.voice_onset_s = m.stamp_s
+            self.counts["voice_onsets"] += 1
+        tr.last_voice_s = m.stamp_s
+        tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
+        if cone:
+            tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
+            tr.voice_cones.append(m.cone_angle_rad)
+
+    def _merge_voice(self, hypothesis: Track, face: Track) -> None:
+        """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's
+        track (the caller removes the hypothesis)."""
+        face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
+            if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
+        face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)
+        face.speaking_until_s = max(face.speaking_until_s, hypothesis.speaking_until_s)
+        self.voices.merge(hypothesis.id, face.id)
+        self.counts["merged"] += 1
+
+    def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
+        """The visible face track nearest the hypothesis' recent voice cones, if one lies
+        within ``mirror_clearance_rad`` of any of them; None if none does."""
+        if hypothesis.mic is None or not hypothesis.voice_cones:
+            return None
+        origin, axis = hypothesis.mic
+        best, best_gap = None, self.settings.mirror_clearance_rad
+        for tr in self._tracks:
+            if tr is hypothesis or not visible(tr, t_s):
+                continue
+            cone = float(cone_hx(tr.kf.x, origin, axis)[0])
+            gap = min(abs(cone - c) for c in hypothesis.voice_cones)
+            if gap <= best_gap:
+                best, best_gap = tr, gap
+        return best
+
+    def _unseen_speaker(self, m: SoundMeasurement) -> Track:
+        """A speaker heard but not seen: on the front bearing at the usual distance and
+        height, uncertain mostly along the bearing."""
+        s = self.settings
+        d = s.unseen_speaker_distance_m
+        az = front_bearing(m, d, s.person_height_m)
+        ca, sa = math.cos(az), math.sin(az)
+        pos = np.array([m.origin_m[0] + d * ca, m.origin_m[1] + d * sa, s.person_height_m])
+        sigma_bearing = m.sigma_rad / max(math.cos(m.cone_angle_rad), MIN_COS_CONE)
+        rot = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
+        local = np.diag([s.unseen_speaker_range_sigma_m**2, (d * sigma_bearing) ** 2,
+                         UNSEEN_HEIGHT_SIGMA_M**2])
+        tr = Track(self._next_id, m.stamp_s, pos, rot @ local @ rot.T,
+                   self.model.initial_velocity_cov, s.confirm_window)
+        tr.chances.clear()  # heard, not seen: no hit yet
+        tr.unseen_speaker = True
+        self._next_id += 1
+        self._tracks.append(tr)
+        self.counts["created"] += 1
+        self.counts["unseen_speakers"] += 1
+        return tr
