@@ -258,6 +258,11 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     ok = d2 <= gate
     if not ok.any():
         return []
+    if ok.sum(axis=0).max() <= 1 and ok.sum(axis=1).max() <= 1:
+        # no track or face in two gated pairs: the optimal assignment takes them all (any
+        # other has a forbidden pair more), in row order as linear_sum_assignment gives
+        rows, cols = np.nonzero(ok)
+        return list(zip(rows.tolist(), cols.tolist()))
     c = np.where(ok, cost, FORBIDDEN)
     rows, cols = linear_sum_assignment(c)
     keep = ok[rows, cols]
