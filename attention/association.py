@@ -96,6 +96,14 @@ def valid_face(m: FaceMeasurement) -> bool:
         return False
 
 
+def face_arrays(faces: Sequence[FaceMeasurement]) -> np.ndarray:
+    """The faces' (azimuth, elevation, range, origin, covariance row by row) as one (M, 15)
+    array: one conversion per batch for the gating and the updates, not one per field."""
+    rows = [(m.azimuth_rad, m.elevation_rad, m.range_m, *m.origin_m, *m.covariance[0],
+             *m.covariance[1], *m.covariance[2]) for m in faces]
+    return np.array(rows, dtype=float).reshape(-1, 15)
+
+
 def valid_sound(m: SoundMeasurement) -> bool:
     """Finite cone angle within +-pi/2, positive sd, finite origin and a unit axis."""
     try:
@@ -150,14 +158,38 @@ def bearing_range_jacobians(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets (dx, dy, dz) (K,) each
     from their camera: (K, 3, 3), with the horizontal distance and the range (K,)."""
-    rxy2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    return offset_jacobians(np.column_stack((dx, dy, dz)))
+
+
+def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``bearing_range_jacobians`` of offsets ``d`` (K, 3), entry by entry the same floats in
+    fewer numpy calls (each row of the Jacobian one or two calls); written into the first
+    three columns of ``h`` (K, 3, >= 3) if given."""
+    sq = d * d
+    rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)
-    r2 = rxy2 + dz * dz
+    r2 = rxy2 + sq[:, 2]
     rng = np.sqrt(r2)
-    h = np.array((-dy / rxy2, dx / rxy2, np.zeros(dx.size),
-                  -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2,
-                  dx / rng, dy / rng, dz / rng)).T.reshape(-1, 3, 3)
+    if h is None:
+        h = np.empty((len(d), 3, 3))
+    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (dy, dx) / rxy2
+    h[:, 0, 0] *= -1.0
+    h[:, 0, 2] = 0.0
+    np.multiply(d[:, :2], d[:, 2:], out=h[:, 1, :2])  # -(dx, dy) dz / (r2 rxy)
+    h[:, 1, :2] /= (r2 * rxy)[:, None]
+    h[:, 1, :2] *= -1.0
+    np.divide(rxy, r2, out=h[:, 1, 2])
+    np.divide(d, rng[:, None], out=h[:, 2, :3])
     return h, rxy, rng
+
+
+# S (3x3 symmetric, row-major as 9) -> its cofactors c00, c11, c22, c01, c02, c12: each is
+# S[a] S[b] - S[c] S[d] with (a, b, c, d) the columns of these index rows
+_COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
+                       [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
+_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
+_DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -178,39 +210,44 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
     sy = positions_m[:, 1:2] - origins_m[None, :, 1]
-    rxy2 = np.maximum(sx**2 + sy**2, 1e-12)
-    daz = (z[None, :, 0] - np.arctan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
-    ha, hb = -sy, sx  # d azimuth / d(x, y), times r_xy^2
-    p = position_covs
-    s_az = (ha * ha * p[:, None, 0, 0] + 2.0 * ha * hb * p[:, None, 0, 1]
-            + hb * hb * p[:, None, 1, 1]) / (rxy2 * rxy2) + r[None, :, 0, 0]
-    with np.errstate(invalid="ignore"):
-        near = daz * daz <= max_gate * s_az
-    ii, jj = np.nonzero(near)
-    if ii.size == 0:
-        return out[0], out[1], out[2]
-    dx, dy, dz = (positions_m[ii] - origins_m[jj]).T  # (K,) each
-    h, rxy, rng = bearing_range_jacobians(dx, dy, dz)
-    s = h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]
-    y0, y1 = (np.array((z[jj, 0] - np.arctan2(dy, dx), z[jj, 1] - np.arctan2(dz, rxy)))
-              + math.pi) % (2.0 * math.pi) - math.pi
-    y2 = z[jj, 2] - rng
-    # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-    s00, s01, s02, _, s11, s12, _, _, s22 = s.reshape(-1, 9).T
-    c00, c11, c22 = s11 * s22 - s12 * s12, s00 * s22 - s02 * s02, s00 * s11 - s01 * s01
-    c01, c02, c12 = s02 * s12 - s01 * s22, s01 * s12 - s02 * s11, s01 * s02 - s00 * s12
-    det = s00 * c00 + s01 * c01 + s02 * c02
+    sx2, sy2 = sx * sx, sy * sy
+    rxy2 = np.maximum(sx2 + sy2, 1e-12)
+    p = position_covs.reshape(-1, 9)
     with np.errstate(all="ignore"):
-        d2 = (y0 * y0 * c00 + y1 * y1 * c11 + y2 * y2 * c22
-              + 2.0 * (y0 * y1 * c01 + y0 * y2 * c02 + y1 * y2 * c12)) / det
-        d2_bearing = (y0 * y0 * s11 - 2.0 * y0 * y1 * s01 + y1 * y1 * s00) / c22
-        cost = d2 + np.log(det)
-    ok = (det > 0.0) & (c22 > 0.0) & (s00 > 0.0) & np.isfinite(cost) & (d2 >= 0.0) \
-        & (d2_bearing >= 0.0)
+        daz = (z[None, :, 0] - np.arctan2(sy, sx) + math.pi) % (2 * math.pi) - math.pi
+        # h = (-sy, sx) / rxy2: h P h' in the terms (and the rounding) of h_a^2 P00 + 2 h_a
+        # h_b P01 + h_b^2 P11 with h_a = -sy, h_b = sx
+        s_az = (sy2 * p[:, None, 0] - (2.0 * sy) * sx * p[:, None, 1]
+                + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
+        ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
+        if ii.size == 0:
+            return out[0], out[1], out[2]
+        d = positions_m[ii] - origins_m[jj]  # (K, 3)
+        h, rxy, rng = offset_jacobians(d)
+        s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
+        y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
+                                     rng))
+        y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
+        # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
+        g = s[:, _COFACTORS].reshape(-1, 4, 6)
+        c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
+        det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
+        yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
+        q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
+        t = q * c
+        vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
+        d2 = np.divide(np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1),
+                       det, out=vals[0])
+        d2_bearing = np.divide(q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0],
+                               c[:, 2], out=vals[2])
+        cost = np.add(d2, np.log(det), out=vals[1])
+        # a finite cost has det S > 0 (its log is finite)
+        ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
+              & (np.minimum(d2, d2_bearing) >= 0.0))
     if ok.all():
-        out[:, ii, jj] = (d2, cost, d2_bearing)
+        out[:, ii, jj] = vals
     else:
-        out[:, ii[ok], jj[ok]] = np.array((d2, cost, d2_bearing))[:, ok]
+        out[:, ii[ok], jj[ok]] = vals[:, ok]
     return out[0], out[1], out[2]
 
 
@@ -221,6 +258,11 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     ok = d2 <= gate
     if not ok.any():
         return []
+    if ok.sum(axis=0).max() <= 1 and ok.sum(axis=1).max() <= 1:
+        # no track or face in two gated pairs: the optimal assignment takes them all (any
+        # other has a forbidden pair more), in row order as linear_sum_assignment gives
+        rows, cols = np.nonzero(ok)
+        return list(zip(rows.tolist(), cols.tolist()))
     c = np.where(ok, cost, FORBIDDEN)
     rows, cols = linear_sum_assignment(c)
     keep = ok[rows, cols]
@@ -247,7 +289,8 @@ Pairing = tuple[Track | None, FaceMeasurement, str, np.ndarray]
 
 def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates: Gates,
                     batch: int, positions: np.ndarray | None = None,
-                    position_covs: np.ndarray | None = None) -> list[Pairing]:
+                    position_covs: np.ndarray | None = None,
+                    rows: np.ndarray | None = None) -> list[Pairing]:
     """The faces of one camera paired with tracks, each with how it is to be used: 'full'
     (bearing and range), 'bearing' (its bearing gates with a track seen in this or the last
     batch that has no other face of this camera, its range does not: one camera cannot see
@@ -255,32 +298,37 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     the bearing of such a track that has its face: dropped) or 'new' (start a track); and
     the face's covariance as an array. ``batch`` is the number of this face batch;
     ``positions`` (N, 3) and ``position_covs`` (N, 3, 3) the tracks' positions and their
-    covariances stacked, if the caller has them."""
-    r = np.array([m.covariance for m in faces], dtype=float)
+    covariances stacked, and ``rows`` the faces' ``face_arrays``, if the caller has them."""
+    if rows is None:
+        rows = face_arrays(faces)
+    r = rows[:, 6:].reshape(-1, 3, 3)
     cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
         if position_covs is None else position_covs
-    spread = np.trace(cov, axis1=1, axis2=2)  # >= the largest eigenvalue
-    direct = [k for k, tr in enumerate(all_tracks)
-              if tr.unseen_speaker or tr.status == "tentative"
-              or spread[k] <= REACQUIRE_SIGMA_M**2]
-    tracks = [all_tracks[k] for k in direct]
-    if not tracks:
+    # the trace (>= the largest eigenvalue), summed in np.trace's order
+    spread = (cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]).tolist()
+    limit = REACQUIRE_SIGMA_M**2
+    direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread))
+              if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
+    if not direct:
         return [(None, m, "new", r[j]) for j, m in enumerate(faces)]
     if positions is None:
         positions = np.array([tr.kf.x[:3] for tr in all_tracks])
-    origins = np.array([m.origin_m for m in faces], dtype=float)
-    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in faces])
+    if len(direct) == len(all_tracks):
+        tracks = all_tracks
+    else:
+        tracks = [all_tracks[k] for k in direct]
+        positions, cov = positions[direct], cov[direct]
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
-    d2, cost, d2_bearing = face_gating(positions[direct], cov[direct], origins, z, r_gate,
+    d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
                                        max(gates.face, gates.exclusion))
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []
-    for j, m in enumerate(faces):
+    for j, (m, rj) in enumerate(zip(faces, r)):
         if j in pairs:
-            out.append((tracks[pairs[j]], m, "full", r[j]))
+            out.append((tracks[pairs[j]], m, "full", rj))
             continue
         if current is None:
             current = np.array([tr.hit_batch >= batch - 1 for tr in tracks])

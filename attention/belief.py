@@ -38,26 +38,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from attention.association import (
-    Gates,
-    associate_faces,
-    face_position,
-    front_bearing,
-    side_of,
-    valid_face,
-    valid_sound,
-)
-from attention.stacked import apply_face, camera_updates, predict_all, stack
-from attention.track import (
-    MIN_COS_CONE,
-    UNSEEN_HEIGHT_SIGMA_M,
-    MotionModel,
-    Track,
-    cone_hx,
-    healthy,
-)
+from attention.association import Gates, associate_faces, face_position, valid_sound
+from attention.belief_voice import VoiceSteps
+from attention.face_batch import valid_faces
+from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
+from attention.track import MotionModel, Track, healthy
 from attention.visibility import CameraView, hidden_behind
-from attention.voice import VoiceAttribution, VoiceSettings, visible
+from attention.voice import VoiceAttribution, VoiceSettings
 from config.schema import Belief as BeliefSettings
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
@@ -127,7 +114,7 @@ def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
-class Belief:
+class Belief(VoiceSteps):
     """Where the people around the robot are, in the global frame, and who is speaking.
 
     ``reorder_window_s`` > 0 holds measurements back that long (by their stamps) and applies
@@ -162,6 +149,7 @@ class Belief:
         self._queue: list[tuple[float, int, str, tuple]] = []
         self._seq = 0
         self._newest_s = -math.inf
+        self._rows: Rows | None = None  # the last stacked face update of every track
 
     # --- input, in stamp order -------------------------------------------------------
 
@@ -209,36 +197,38 @@ class Belief:
         """Predict every track to ``t_s``; their states and covariances stacked, if
         ``predict_all`` gives them."""
         self.t_s = t_s
-        return predict_all(self._tracks, t_s, self.model)
+        return predict_all(self._tracks, t_s, self.model, self._rows)
 
     # --- faces -------------------------------------------------------------------------
 
     def _faces(self, stamp_s: float, measurements: tuple[FaceMeasurement, ...],
                views: tuple[CameraView, ...]) -> None:
         self.counts["face_batches"] += 1
-        valid = [m for m in measurements if valid_face(m)]
+        valid, face_rows = valid_faces(measurements)
         self.counts["rejected"] += len(measurements) - len(valid)
         self.counts["faces"] += len(valid)
         stacked = self._advance(stamp_s)
         old = list(self._tracks)
         x_all, p_all = stacked if stacked is not None else stack(old)
-        pos = np.ascontiguousarray(x_all[:, :3])
-        seen = np.zeros(len(old), dtype=bool)  # predicted inside a view, unhidden: a chance
-        fronts = np.array([tr.status == "confirmed" for tr in old], dtype=bool)
-        for v in views:
-            seen |= v.sees_many(pos) & ~hidden_behind(pos, v.origin_m, fronts,
-                                                      self.settings.occlusion_radius_m)
+        pos = predicted = np.ascontiguousarray(x_all[:, :3])
+        fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
         hit: set[int] = set()
-        by_camera: dict[str, list[FaceMeasurement]] = {}
-        for m in valid:
-            by_camera.setdefault(m.camera, []).append(m)
-        for g, group in enumerate(by_camera.values()):
+        by_camera: dict[str, list[int]] = {}
+        for j, m in enumerate(valid):
+            by_camera.setdefault(m.camera, []).append(j)
+        for g, at in enumerate(by_camera.values()):
             if g > 0:  # the tracks as the previous camera's faces left them
                 x_all, p_all = stack(self._tracks)
                 pos = np.ascontiguousarray(x_all[:, :3])
+            if len(at) == len(valid):
+                group, rows = valid, face_rows
+            else:
+                group, rows = [valid[j] for j in at], face_rows[at]
             pairs = associate_faces(self._tracks, group, self.gates,
-                                    self.counts["face_batches"], pos, p_all[:, :3, :3])
-            updates = camera_updates(self._tracks, pairs, x_all, p_all)
+                                    self.counts["face_batches"], pos, p_all[:, :3, :3], rows)
+            rows_out: list = []
+            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows, rows_out)
+            self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":
@@ -254,7 +244,10 @@ class Belief:
                     tr.unseen_speaker = False
                     self.counts["takeovers"] += 1
                     hit.add(tr.id)
-                elif apply_face(tr, m, kind, r, updates.get(k, "iterate")):
+                elif type(done := updates.get(k, "iterate")) is tuple:  # stacked, and taken
+                    tr.kf.x, tr.kf.P = done
+                    hit.add(tr.id)
+                elif apply_face(tr, m, kind, r, done):
                     hit.add(tr.id)
                     if kind == "bearing":
                         self.counts["range_outliers"] += 1
@@ -263,6 +256,13 @@ class Belief:
                     continue
                 if m.mouth_activity is not None:
                     tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
+        # a chance for the tracks not hit: predicted inside a view, not hidden (when every
+        # track was hit, nobody needs it)
+        seen = np.zeros(len(old), dtype=bool)
+        if any(tr.id not in hit for tr in old):
+            for v in views:
+                seen = seen | (v.sees_many(predicted) & ~hidden_behind(
+                    predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
         self._life_cycle(stamp_s, old, hit, seen)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:
@@ -343,18 +343,19 @@ class Belief:
         s = self.settings
         dead: set[int] = set()
         done: set[int] = set()  # found again by a merge in this batch: no miss
-        for tr, in_view in zip(tracks, seen):
+        batch = self.counts["face_batches"]
+        for tr, in_view in zip(tracks, seen.tolist()):
             if tr.id in dead or tr.id in done:
                 continue
             if tr.id in hit:
-                tr.hit_batch = self.counts["face_batches"]
+                tr.hit_batch = batch
                 tr.chances.append(True)
                 tr.misses = 0
                 tr.last_seen_s = stamp_s
                 if tr.status == "lost":
                     tr.status = "confirmed"
                     self.counts["found_again"] += 1
-                if self._promote(tr):
+                if tr.status == "tentative" and self._promote(tr):
                     found = self._reacquire(tr, stamp_s, hit)
                     if found is not None:
                         dead.add(tr.id)
@@ -423,80 +424,6 @@ class Belief:
         for other in credit.also:  # a second talker the voice's direction does not show
             if other in self._tracks:
                 self._credit(other, m, cone=False)
-
-    def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
-        """Update a track with the block's cone angle; a hypothesis keeps its assumed range
-        and height, on its side of the microphones."""
-        s = self.settings
-        side = side_of(tr.kf.x, m)
-        if not tr.update_cone(m.cone_angle_rad, m.sigma_rad, m.origin_m, m.axis_m):
-            self.counts["refused_updates"] += 1
-            return
-        if tr.unseen_speaker:
-            tr.anchor(m.origin_m, s.unseen_speaker_distance_m, s.person_height_m)
-            if side * side_of(tr.kf.x, m) < 0.0:  # stepped past endfire: stay on its side
-                tr.reflect(m.origin_m, m.axis_m)
-        tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
-
-    def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
-        """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
-        ``cone``: the block's direction is this track's."""
-        if m.stamp_s > tr.speaking_until_s:
-            tr.voice_onset_s = m.stamp_s
-            self.counts["voice_onsets"] += 1
-        tr.last_voice_s = m.stamp_s
-        tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
-        if cone:
-            tr.mic = (tuple(m.origin_m), tuple(m.axis_m))
-            tr.voice_cones.append(m.cone_angle_rad)
-
-    def _merge_voice(self, hypothesis: Track, face: Track) -> None:
-        """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's
-        track (the caller removes the hypothesis)."""
-        face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
-            if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
-        face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)
-        face.speaking_until_s = max(face.speaking_until_s, hypothesis.speaking_until_s)
-        self.voices.merge(hypothesis.id, face.id)
-        self.counts["merged"] += 1
-
-    def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
-        """The visible face track nearest the hypothesis' recent voice cones, if one lies
-        within ``mirror_clearance_rad`` of any of them; None if none does."""
-        if hypothesis.mic is None or not hypothesis.voice_cones:
-            return None
-        origin, axis = hypothesis.mic
-        best, best_gap = None, self.settings.mirror_clearance_rad
-        for tr in self._tracks:
-            if tr is hypothesis or not visible(tr, t_s):
-                continue
-            cone = float(cone_hx(tr.kf.x, origin, axis)[0])
-            gap = min(abs(cone - c) for c in hypothesis.voice_cones)
-            if gap <= best_gap:
-                best, best_gap = tr, gap
-        return best
-
-    def _unseen_speaker(self, m: SoundMeasurement) -> Track:
-        """A speaker heard but not seen: on the front bearing at the usual distance and
-        height, uncertain mostly along the bearing."""
-        s = self.settings
-        d = s.unseen_speaker_distance_m
-        az = front_bearing(m, d, s.person_height_m)
-        ca, sa = math.cos(az), math.sin(az)
-        pos = np.array([m.origin_m[0] + d * ca, m.origin_m[1] + d * sa, s.person_height_m])
-        sigma_bearing = m.sigma_rad / max(math.cos(m.cone_angle_rad), MIN_COS_CONE)
-        rot = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
-        local = np.diag([s.unseen_speaker_range_sigma_m**2, (d * sigma_bearing) ** 2,
-                         UNSEEN_HEIGHT_SIGMA_M**2])
-        tr = Track(self._next_id, m.stamp_s, pos, rot @ local @ rot.T,
-                   self.model.initial_velocity_cov, s.confirm_window)
-        tr.chances.clear()  # heard, not seen: no hit yet
-        tr.unseen_speaker = True
-        self._next_id += 1
-        self._tracks.append(tr)
-        self.counts["created"] += 1
-        self.counts["unseen_speakers"] += 1
-        return tr
 
     # --- output ------------------------------------------------------------------------
 

@@ -16,25 +16,31 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from attention.association import Pairing, bearing_range_jacobians
+from attention.association import Pairing, face_arrays, offset_jacobians
 from attention.track import (
+    COAST_AFTER_S,
     LINEAR_BEARING_RAD,
     MIN_CORRELATION_DET,
     MotionModel,
     Track,
-    face_hx_floats,
 )
 from perception.measurements import FaceMeasurement
 
 TWO_PI = 2.0 * math.pi
 
 
-def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
-                ) -> tuple[np.ndarray, np.ndarray] | None:
+Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
+
+
+def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
+                rows: Rows | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
-    them were predicted together (the usual case), else None."""
+    them were predicted together (the usual case), else None. ``rows``: stacked states and
+    covariances and their row views (``face_updates``' ``rows_out``); where every track
+    still holds exactly those views, in order, they are taken as they are, not stacked
+    again."""
     if len(tracks) == 1:  # one person: the track's own prediction, the same floats
         tracks[0].predict_to(t_s, model)
         return None
@@ -42,12 +48,19 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel
     for tr in tracks:
         dt = t_s - tr.t_s
         if dt > 0.0:
-            groups.setdefault((dt, tr.coasting(t_s)), []).append(tr)
+            # Track.coasting, inline
+            groups.setdefault((dt, t_s - tr.last_seen_s > COAST_AFTER_S), []).append(tr)
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
-        x = (f @ np.array([tr.kf.x for tr in group])[..., None])[..., 0]
-        p = f @ np.array([tr.kf.P for tr in group]) @ f.T + q
+        if rows is not None and len(group) == len(rows[2]) and all(
+                tr.kf.x is a and tr.kf.P is b for tr, a, b in zip(group, rows[2], rows[3])):
+            xs, ps = rows[0], rows[1]
+        else:
+            xs = np.array([tr.kf.x for tr in group])
+            ps = np.array([tr.kf.P for tr in group])
+        x = (f @ xs[..., None])[..., 0]
+        p = f @ ps @ f.T + q
         for tr, xi, pi in zip(group, x, p):
             tr.kf.x, tr.kf.P = xi, pi
             tr.t_s = t_s
@@ -60,44 +73,80 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = p[:, :3, :3].reshape(-1, 9).T
     with np.errstate(all="ignore"):
-        m2 = (a00 * a11 - a01 * a10) / (a00 * a11)
-        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-               + a02 * (a10 * a21 - a11 * a20)) / (a00 * a11 * a22)
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
                 & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
-                & (m2 > MIN_CORRELATION_DET) & (det > MIN_CORRELATION_DET))
+                & conditioned_minors(p[:, :3, :3].reshape(-1, 9)))
+
+
+# the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
+# (row-major as 9): a[i] a[j] - a[k] a[l] with (i, j, k, l) the columns of these rows
+_MINORS = np.array([[4, 3, 3], [8, 8, 7], [5, 5, 4], [7, 6, 6]]).ravel()
+_DIAGONAL = np.array([0, 4, 8])
+
+
+def conditioned_minors(a: np.ndarray) -> np.ndarray:
+    """The leading minors of the correlation matrices of (K, 9) matrices (row-major) exceed
+    ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
+    checked here)."""
+    a00, a01, a10, a11, a22 = a[:, 0], a[:, 1], a[:, 3], a[:, 4], a[:, 8]
+    d01 = a00 * a11
+    g = a[:, _MINORS].reshape(-1, 4, 3)
+    t = a[:, :3] * (g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3])
+    return (((d01 - a01 * a10) / d01 > MIN_CORRELATION_DET)
+            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a22) > MIN_CORRELATION_DET))
+
+
+def well_conditioned_all(a: np.ndarray) -> np.ndarray:
+    """``track.well_conditioned`` of (K, 3, 3) matrices (the same floats): a boolean (K,)."""
+    a9 = a.reshape(-1, 9)
+    with np.errstate(all="ignore"):
+        return (a9[:, _DIAGONAL].min(axis=1) > 0.0) & conditioned_minors(a9)
 
 
 FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: refused
 
 
 def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
-                 covs: Sequence[np.ndarray]) -> list[FaceUpdate | str]:
+                 covs: Sequence[np.ndarray], rows: np.ndarray | None = None,
+                 rows_out: list | None = None) -> list[FaceUpdate | str]:
     """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
     stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
     once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
     set them, None where that would refuse (an unhealthy result), or "iterate" where the
     prediction is off the face by more than ``LINEAR_BEARING_RAD`` (the caller runs
-    ``Track.update_face``, which iterates). Nothing is changed."""
+    ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
+    caller has them (then ``covs`` is not read). When every pair is updated here,
+    ``rows_out`` (if given) gets the new states and covariances stacked and the views
+    returned for them (``predict_all``'s ``rows``). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
-    idx, hx = [], []
-    for k, (xk, m) in enumerate(zip(x.tolist(), faces)):
-        h = face_hx_floats(xk, m.origin_m)
-        if (abs((m.azimuth_rad - h[0] + math.pi) % TWO_PI - math.pi) <= LINEAR_BEARING_RAD
-                and abs(m.elevation_rad - h[1]) <= LINEAR_BEARING_RAD):
-            idx.append(k)
-            hx.append(h)
-    if not idx:
-        return out
-    ms = [faces[k] for k in idx]
-    x0, p0 = (x, p) if len(idx) == len(faces) else (x[idx], p[idx])
-    z = np.array([(m.azimuth_rad, m.elevation_rad, m.range_m) for m in ms])
-    origin = np.array([m.origin_m for m in ms], dtype=float)
-    pred = np.array(hx)
-    r = np.array([covs[k] for k in idx], dtype=float)
+    if rows is None:
+        rows = face_arrays(faces)
+        covs_given = True
+    else:
+        covs_given = False
+    # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
+    # (numpy's round differently in the last bit), the rest the same floats in numpy
+    d = x[:, :3] - rows[:, 3:6]
+    dx, dy, dz = d.T.tolist()
+    rxy = list(map(math.hypot, dx, dy))
+    hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
+    hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
+    lim = LINEAR_BEARING_RAD
+    linear = ((np.abs((rows[:, 0] - hx[0] + math.pi) % TWO_PI - math.pi) <= lim)
+              & (np.abs(rows[:, 1] - hx[1]) <= lim))
+    if linear.all():
+        idx: list[int] = list(range(len(faces)))
+        x0, p0, sel, pred = x, p, rows.copy(), hx.T  # a copy: R is rescaled below
+    else:
+        idx = np.flatnonzero(linear).tolist()
+        if not idx:
+            return out
+        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx.T[idx]
+    r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
+        else sel[:, 6:].reshape(-1, 3, 3)
+    z, origin = sel[:, :3], sel[:, 3:6]
     # proportional_range: the range sd rescaled from the measured to the predicted range
     scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
     r[:, 2, :] *= scale
@@ -116,16 +165,18 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
     ok = healthy_all(x1, p1).tolist()
-    for j, k in enumerate(idx):
-        out[k] = (x1[j], p1[j]) if ok[j] else None
+    xv, pv = list(x1), list(p1)
+    for k, xj, pj, good in zip(idx, xv, pv, ok):
+        out[k] = (xj, pj) if good else None
+    if rows_out is not None and len(idx) == len(faces) and all(ok):
+        rows_out.extend((x1, p1, xv, pv))
     return out
 
 
 def _face_jacobians(x: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
     """``face_jacobian`` for stacked states (N, 6) and origins (N, 3): (N, 3, 6)."""
-    dx, dy, dz = x[:, 0] - origin_m[:, 0], x[:, 1] - origin_m[:, 1], x[:, 2] - origin_m[:, 2]
     h = np.zeros((len(x), 3, 6))
-    h[:, :, :3] = bearing_range_jacobians(dx, dy, dz)[0]
+    offset_jacobians(x[:, :3] - origin_m, h)
     return h
 
 
@@ -139,18 +190,26 @@ def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
-                   p_all: np.ndarray) -> dict[int, FaceUpdate | str]:
+                   p_all: np.ndarray, rows: np.ndarray | None = None,
+                   rows_out: list | None = None) -> dict[int, FaceUpdate | str]:
     """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
-    states and covariances of ``tracks`` stacked, in order."""
+    states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
+    ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
+    ``face_updates``, when the pairs update every track, in order."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
         return {}  # the track's own update: the same floats, sooner for one
     row = {id(tr): i for i, tr in enumerate(tracks)}
-    rows = [row[id(pairs[k][0])] for k in full]
-    done = face_updates(x_all[rows], p_all[rows], [pairs[k][1] for k in full],
-                        [pairs[k][3] for k in full])
+    at = [row[id(pairs[k][0])] for k in full]
+    if at != list(range(len(tracks))):  # else every track in order: no copies
+        x_all, p_all, rows_out = x_all[at], p_all[at], None
+    faces = [pairs[k][1] for k in full]
+    if rows is None:
+        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out)
+    else:
+        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out)
     return dict(zip(full, done))
 
 
