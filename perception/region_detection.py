@@ -12,6 +12,8 @@ number of threads as long as each camera's frames are detected in order.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from perception.faces import Detection, FaceDetector
@@ -76,21 +78,27 @@ class RegionDetector(FaceDetector):
         self.full_frames = 0  # frames detected whole, and regions detected, so far
         self.regions = 0
 
-    def detect(self, image: np.ndarray) -> list[Detection]:
+    def detect(self, image: np.ndarray, hints: Sequence[Region] = ()) -> list[Detection]:
+        """The faces in ``image``; between whole frames, around the last frame's faces and in
+        the ``hints`` (regions where faces are expected, e.g. the belief's people)."""
         full = self._index % self.full_every == 0
         self._index += 1
         if full:
             self.full_frames += 1
             dets = self.detector.detect(image)
         else:
-            dets = self.around(image, self._last)
+            dets = self.around(image, self._last, hints)
         self._last = dets
         return dets
 
-    def around(self, image: np.ndarray, last: list[Detection]) -> list[Detection]:
-        """The faces in the regions around ``last`` (none: nothing to look at)."""
+    def around(self, image: np.ndarray, last: list[Detection],
+               hints: Sequence[Region] = ()) -> list[Detection]:
+        """The faces in the regions around ``last`` and in ``hints`` (none: nothing to look
+        at)."""
         h, w = image.shape[:2]
-        regions = merged_regions([face_region(d, w, h) for d in last])
+        clipped = [(max(0, x0), max(0, y0), min(w, x1), min(h, y1)) for x0, y0, x1, y1 in hints]
+        regions = merged_regions([face_region(d, w, h) for d in last]
+                                 + [r for r in clipped if r[2] > r[0] and r[3] > r[1]])
         if sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in regions) >= WHOLE_FRACTION * w * h:
             self.full_frames += 1
             return self.detector.detect(image)

@@ -55,6 +55,14 @@ def test_a_face_coming_into_view_is_found_at_the_next_whole_frame() -> None:
     assert found == [0, 0, 0, 1, 1, 1, 1]  # frames 1 and 2 had nothing to follow
 
 
+def test_a_face_expected_somewhere_is_found_there_before_the_next_whole_frame() -> None:
+    tracked = RegionDetector(BlobDetector(), full_every=3)
+    hints = [(250, 250, 360, 360), (-40, -40, 20, 20), (700, 10, 800, 60)]  # off-image: none
+    found = [len(tracked.detect(frame([(300, 300, 30)] if k >= 1 else []), hints))
+             for k in range(4)]
+    assert found == [0, 1, 1, 1] and tracked.regions == 2 + 2 + 0  # the clipped corner too
+
+
 def test_every_frame_whole_is_the_detector_itself() -> None:
     tracked = RegionDetector(BlobDetector(), full_every=1)
     for k in range(5):

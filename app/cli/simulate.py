@@ -17,6 +17,8 @@ from app.report.outputs import out_dir, write_json
 from config import ConfigError, RobotConfig
 from gaze.smoothness import line as smoothness_line
 
+VIDEO_SCALE = 0.5  # the video's cameras at half their resolution: a third of the encoding
+
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="closed loop in a simulated world (the main job)")
@@ -25,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the world's)")
     p.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    p.add_argument("--video-scale", type=float, default=VIDEO_SCALE, metavar="F",
+                   help=f"the video's panels at F of the cameras' resolution ({VIDEO_SCALE:g}; "
+                   "1: full, the encoder then costs three times as much)")
     p.add_argument("--record", metavar="LOG.mcap", help="also record cameras, audio, joints, "
                    "tracks and decisions to an MCAP log")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
@@ -128,6 +133,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     duration = spec.duration_s if args.duration is None else args.duration
     if duration <= 0:
         raise UserError("--duration must be positive")
+    if not 0 < args.video_scale <= 1:
+        raise UserError("--video-scale must be in (0, 1]")
     world = World(spec, repeat=duration > spec.duration_s)  # longer runs play it again
     exhibits = world.exhibits(cfg.exhibits)
     out = out_dir(args.out)
@@ -135,7 +142,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     video = None
     if not args.no_video:
         video = VideoSink(out / "cameras.mp4", [c.name for c in cfg.cameras],
-                          size_px=cfg.cameras[0].resolution_px)
+                          size_px=cfg.cameras[0].resolution_px, scale=args.video_scale)
         sinks.append(QueuedSink(video, "video", capacity=3))  # 2.7 MB a record
     if args.record:
         sinks.append(log_sink(args.record, args.config, "virtual", view=view.log_encoder(

@@ -70,12 +70,18 @@ class ThinnedSeries(Sequence[T], Generic[T]):
 
 class VideoOut:
     """Both cameras side by side, with detections, their track ids and the focus drawn; while
-    the robot explains an exhibit, what it points at and what it says (``saying``)."""
+    the robot explains an exhibit, what it points at and what it says (``saying``).
+    ``scale``: each camera's panel at this fraction of its resolution (0.5: a quarter of the
+    pixels to encode, the encoder's cost about a third)."""
 
     def __init__(self, path: Path, width: int, height: int, fps: float,
-                 panels: int = 2) -> None:
+                 panels: int = 2, scale: float = 1.0) -> None:
         self.path = path
-        self.size = (panels * width, height)
+        self.scale = scale
+        # even sizes (the encoder's 4:2:0 chroma); at scale 1 the cameras' own
+        self.panel = ((width, height) if scale == 1.0 else
+                      (2 * max(1, round(width * scale / 2)), 2 * max(1, round(height * scale / 2))))
+        self.size = (panels * self.panel[0], self.panel[1])
         self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps,
                                       self.size)
         if not self.writer.isOpened():
@@ -86,26 +92,38 @@ class VideoOut:
             tracks: dict[int, tuple[float, float, float]], saying: str | None = None) -> None:
         focus = decision.gaze.track_id if decision is not None else None
         same = len({r.frame.image.shape for r in results}) == 1
-        if same:  # each image copied once, straight into its panel of the frame
+        pw, ph = self.panel
+        if self.scale != 1.0:  # each image scaled straight into its panel
+            first = results[0].frame.image
+            frame = np.empty((ph, len(results) * pw, *first.shape[2:]), first.dtype)
+            panels = [frame[:, i * pw:(i + 1) * pw] for i in range(len(results))]
+        elif same:  # each image copied once, straight into its panel of the frame
             first = results[0].frame.image
             pw = first.shape[1]
             frame = np.empty((first.shape[0], len(results) * pw, *first.shape[2:]), first.dtype)
             panels = [frame[:, i * pw:(i + 1) * pw] for i in range(len(results))]
         else:  # cameras of different sizes (a log's): side by side, then scaled to the video
             panels = [np.empty_like(r.frame.image) for r in results]
+        font = max(self.scale, 0.7)  # text shrinks less than the pictures, to stay legible
         for res, img in zip(results, panels):
-            img[:] = res.frame.image
+            src = res.frame.image
+            if self.scale != 1.0:
+                img[:] = cv2.resize(src, (pw, ph), interpolation=cv2.INTER_LINEAR)
+            else:
+                img[:] = src
+            sx, sy = img.shape[1] / src.shape[1], img.shape[0] / src.shape[0]
             for det, m in zip(res.detections, res.measurements):
                 tid = _nearest(tracks, m.position_m())
                 colour = (0, 0, 255) if tid is not None and tid == focus else (0, 255, 0)
-                x, y, w, h = (round(v) for v in (det.x_px, det.y_px, det.w_px, det.h_px))
-                cv2.rectangle(img, (x, y), (x + w, y + h), colour, 2)
+                x, y = round(det.x_px * sx), round(det.y_px * sy)
+                w, h = round(det.w_px * sx), round(det.h_px * sy)
+                cv2.rectangle(img, (x, y), (x + w, y + h), colour, 2 if font >= 1 else 1)
                 label = f"#{tid}" if tid is not None else "?"
-                cv2.putText(img, f"{label} {m.range_m:.1f}m", (x, max(14, y - 6)),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
-            cv2.putText(img, f"{res.frame.camera}  t={t_s:6.2f}s", (8, 20),
-                        cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
-        if not same:
+                cv2.putText(img, f"{label} {m.range_m:.1f}m", (x, max(round(14 * font), y - 6)),
+                            cv2.FONT_HERSHEY_SIMPLEX, 0.5 * font, colour, 1, cv2.LINE_AA)
+            cv2.putText(img, f"{res.frame.camera}  t={t_s:6.2f}s", (8, round(20 * font)),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.55 * font, (255, 255, 255), 1, cv2.LINE_AA)
+        if self.scale == 1.0 and not same:
             frame = np.hstack(panels)
         if decision is not None:
             g = decision.gaze
@@ -114,10 +132,11 @@ class VideoOut:
                 text += f"  pointing at {decision.pointing.exhibit}"
                 if saying:
                     cv2.putText(frame, f'explaining the {decision.pointing.exhibit}: '
-                                f'"{saying}"', (8, frame.shape[0] - 40),
-                                cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 200, 255), 2, cv2.LINE_AA)
-            cv2.putText(frame, text, (8, frame.shape[0] - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                        (0, 255, 255), 1, cv2.LINE_AA)
+                                f'"{saying}"', (8, frame.shape[0] - round(40 * font)),
+                                cv2.FONT_HERSHEY_SIMPLEX, 0.7 * font, (0, 200, 255),
+                                2 if font >= 1 else 1, cv2.LINE_AA)
+            cv2.putText(frame, text, (8, frame.shape[0] - round(12 * font)),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.6 * font, (0, 255, 255), 1, cv2.LINE_AA)
         if frame.shape[1::-1] != self.size:
             frame = cv2.resize(frame, self.size)
         self.writer.write(frame)

@@ -212,8 +212,9 @@ class VideoSink:
     takes = (FramesRecord, DecisionMsg)
 
     def __init__(self, path: Any, cameras: Sequence[str], fps: float = 25.0,
-                 size_px: tuple[int, int] | None = None) -> None:
+                 size_px: tuple[int, int] | None = None, scale: float = 1.0) -> None:
         self.path = path
+        self.scale = scale  # the panels' fraction of the cameras' resolution
         self.cameras = tuple(cameras)
         self.fps = fps
         self.video: Any = None
@@ -225,7 +226,8 @@ class VideoSink:
     def _open(self, width: int, height: int) -> None:
         from app.report.sim_outputs import VideoOut
 
-        self.video = VideoOut(self.path, width, height, self.fps, panels=len(self.cameras))
+        self.video = VideoOut(self.path, width, height, self.fps, panels=len(self.cameras),
+                              scale=self.scale)
 
     def put(self, record: Record) -> None:
         if isinstance(record, DecisionMsg) and record.utterance is not None:

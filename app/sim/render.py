@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -35,6 +36,7 @@ _SHIRTS = ((120, 60, 40), (40, 90, 40), (50, 50, 140), (90, 90, 90), (130, 100, 
 _PANTS = (50, 40, 35)
 _HAIR = ((30, 40, 60), (20, 25, 30), (40, 80, 120), (25, 35, 45))
 _NOISE_PAD = 32
+_NOISE_MAX = 6  # sensor noise: 0 .. this added to every channel
 EXHIBIT_SIZE_M = 0.25  # exhibits are drawn as boxes this wide
 
 
@@ -64,7 +66,7 @@ class _Noise:
         key = (h, w)
         if key not in self._tiles:
             rng = np.random.default_rng(12345)
-            self._tiles[key] = rng.integers(0, 7, (h + _NOISE_PAD, w + _NOISE_PAD, 3),
+            self._tiles[key] = rng.integers(0, _NOISE_MAX + 1, (h + _NOISE_PAD, w + _NOISE_PAD, 3),
                                             dtype=np.uint8)
         return self._tiles[key]
 
@@ -73,9 +75,9 @@ _NOISE = _Noise()
 
 
 def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray:
-    """The room: a floor darkening with range and a wall lit from above, split where the
-    camera's rays (through the image's centre column) meet the floor at the back wall."""
-    h, w = cam_model.height_px, cam_model.width_px
+    """The room's column (h, 3): a floor darkening with range and a wall lit from above, split
+    where the camera's rays (through the image's centre column) meet the floor at the wall."""
+    h = cam_model.height_px
     rows = np.arange(h, dtype=float)
     rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]), rows)
     d = rays @ pose.rotation.T
@@ -91,10 +93,17 @@ def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray
     lit = np.clip(wall_z / 3.0, 0.0, 1.0)[:, None]
     colour_wall = np.array([175.0, 185.0, 190.0]) * (0.8 + 0.2 * lit)
     colour[:] = np.where(floor[:, None], colour_floor, colour_wall)
-    column = np.clip(colour, 0, 255).astype(np.uint8)
-    # spread across the rows by OpenCV (nearest neighbour copies exactly), 5x faster than
-    # numpy's copy of a broadcast view
-    return cv2.resize(column[:, None, :], (w, h), interpolation=cv2.INTER_NEAREST)
+    return np.clip(colour, 0, 255).astype(np.uint8)
+
+
+def _noisy_background(column: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """The background's column spread across the rows plus the noise, in one pass (numpy's
+    broadcast add; the colours leave room for the noise, so nothing saturates)."""
+    if int(column.max()) + _NOISE_MAX > 255:  # saturating, in two passes
+        img = cv2.resize(column[:, None, :], noise.shape[1::-1],
+                         interpolation=cv2.INTER_NEAREST)
+        return cv2.add(img, noise, dst=img)
+    return np.add(noise, column[:, None, :])
 
 
 def _pt(u: float, v: float) -> tuple[int, int]:
@@ -123,8 +132,9 @@ def _scaled(colour: Sequence[int], f: float) -> tuple[int, int, int]:
 
 def _draw_person(img: np.ndarray, person: PersonState, u: float, v: float, w: float,
                  v_shoulder: float, v_hip: float, v_feet: float, fy_fx: float,
-                 rng: np.random.Generator) -> None:
-    """One person: legs, torso, neck, hair, face and its features (w: face width, px)."""
+                 r: float) -> None:
+    """One person: legs, torso, neck, hair, face and its features (w: face width, px; ``r``:
+    the frame's random draw in [0, 1) for the mouth of a speaking person)."""
     h = w * _FACE_ASPECT * fy_fx
     v -= _DRAW_SHIFT * h  # YuNet's box runs brows to chin: centre it on the true face centre
     key = zlib.crc32(person.name.encode())
@@ -141,7 +151,7 @@ def _draw_person(img: np.ndarray, person: PersonState, u: float, v: float, w: fl
     _ellipse(img, u, v - 0.1 * h, 0.56 * w, 0.5 * h, hair)
     _ellipse(img, u, v + 0.02 * h, 0.5 * w, 0.5 * h, skin)
     if person.face != "drawn":  # a photograph's face, its box centred on the true centre
-        opening = (0.03 + 0.05 * rng.random()) if person.speaking else 0.0
+        opening = (0.03 + 0.05 * r) if person.speaking else 0.0
         draw_photo_face(img, person.face, u, v + _DRAW_SHIFT * h, w, fy_fx, opening)
         return
     _ellipse(img, u, v - 0.36 * h, 0.42 * w, 0.15 * h, hair)
@@ -159,7 +169,7 @@ def _draw_person(img: np.ndarray, person: PersonState, u: float, v: float, w: fl
     _ellipse(img, u, v + 0.06 * h, 0.05 * w, 0.11 * h, nose)
     _ellipse(img, u, v + 0.15 * h, 0.09 * w, 0.035 * h, _scaled(skin, 0.7))
     # mouth: open a bit wider while speaking
-    open_h = (0.05 + 0.04 * rng.random()) if person.speaking else 0.018
+    open_h = (0.05 + 0.04 * r) if person.speaking else 0.018
     _ellipse(img, u, v + 0.29 * h, 0.15 * w, open_h * h, (60, 50, 150))
     if person.speaking:
         _ellipse(img, u, v + 0.29 * h, 0.1 * w, 0.6 * open_h * h, (30, 20, 60))
@@ -175,46 +185,79 @@ def _draw_exhibit(img: np.ndarray, u: float, v: float, size_px: float, v_floor: 
           _scaled(colour, 1.3))
 
 
+@dataclass(frozen=True)
+class Scene:
+    """One camera image to draw, its random draws made (``scene``): the background, the noise's
+    offset and the people and exhibits in view, far to near, in pixels. Drawing it
+    (``draw``) is then a pure function, so it can run on any thread."""
+
+    cam_model: CameraModel
+    pose: Pose
+    wall_m: float
+    noise_at: tuple[int, int]  # dy, dx into the noise tile
+    # far to near: (True, _draw_exhibit's arguments) or (False, _draw_person's), after the image
+    items: tuple[tuple[bool, tuple], ...]
+
+
+def scene(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
+          rng: np.random.Generator, wall_m: float = _WALL_M,
+          exhibits: Sequence[Exhibit] = ()) -> Scene:
+    """What ``render`` draws, with the same draws from ``rng`` in the same order."""
+    h, w = cam_model.height_px, cam_model.width_px
+    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
+    items: list[tuple[float, PersonState | Exhibit]] = []
+    for item in (*people, *exhibits):
+        local = pose.to_local(item.position_m)
+        if local[0] > _NEAR_M:
+            items.append((float(local[0]), item))
+    drawn: list[tuple[bool, tuple]] = []  # (is an exhibit, its arguments), far to near
+    if items:
+        items.sort(key=lambda entry: -entry[0])  # far to near
+        pts = []
+        for _, item in items:
+            x, y, z = item.position_m
+            for dz in (0.0, -0.2, -0.8):
+                pts.append(pose.to_local((x, y, z + dz)))
+            pts.append(pose.to_local((x, y, 0.0)))
+        local_pts = np.array(pts)
+        px = cam_model.ray_to_pixel(local_pts)
+        px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * h  # a body point behind the camera: below
+        fy_fx = cam_model.fy / cam_model.fx
+        for i, (depth, item) in enumerate(items):
+            (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = px[4 * i: 4 * i + 4]
+            if isinstance(item, Exhibit):
+                size = cam_model.fx * EXHIBIT_SIZE_M / depth
+                if -size < u < w + size:
+                    colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
+                    drawn.append((True, (float(u), float(v), size, float(v_feet), colour)))
+                continue
+            face_w = cam_model.fx * item.face_width_m / depth
+            if u + 3 * face_w < 0 or u - 3 * face_w > w:
+                continue
+            r = float(rng.random()) if item.speaking else 0.0
+            drawn.append((False, (item, float(u), float(v), face_w, float(v_sh),
+                                  float(v_hip), float(v_feet), fy_fx, r)))
+    return Scene(cam_model, pose, wall_m, (dy, dx), tuple(drawn))
+
+
+def draw(sc: Scene) -> np.ndarray:
+    """The BGR (uint8) image of the scene ``sc``."""
+    h, w = sc.cam_model.height_px, sc.cam_model.width_px
+    dy, dx = sc.noise_at
+    img = _noisy_background(_background(sc.cam_model, sc.pose, sc.wall_m),
+                            _NOISE.tile(h, w)[dy:dy + h, dx:dx + w])
+    for is_exhibit, args in sc.items:
+        if is_exhibit:
+            _draw_exhibit(img, *args)
+        else:
+            _draw_person(img, *args)
+    return img
+
+
 def render(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
            rng: np.random.Generator, wall_m: float = _WALL_M,
            exhibits: Sequence[Exhibit] = ()) -> np.ndarray:
     """The BGR (uint8) image of ``people`` (and ``exhibits``, boxes on stands) seen by a
     camera at ``pose`` (global frame), at the model's resolution, nearest in front.
     ``wall_m``: distance of the room's back wall (for the background)."""
-    h, w = cam_model.height_px, cam_model.width_px
-    img = _background(cam_model, pose, wall_m)
-    tile = _NOISE.tile(h, w)
-    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
-    cv2.add(img, tile[dy:dy + h, dx:dx + w], dst=img)
-    items: list[tuple[float, PersonState | Exhibit]] = []
-    for item in (*people, *exhibits):
-        local = pose.to_local(item.position_m)
-        if local[0] > _NEAR_M:
-            items.append((float(local[0]), item))
-    if not items:
-        return img
-    items.sort(key=lambda entry: -entry[0])  # far to near
-    pts = []
-    for _, item in items:
-        x, y, z = item.position_m
-        for dz in (0.0, -0.2, -0.8):
-            pts.append(pose.to_local((x, y, z + dz)))
-        pts.append(pose.to_local((x, y, 0.0)))
-    local_pts = np.array(pts)
-    px = cam_model.ray_to_pixel(local_pts)
-    px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * h  # a body point behind the camera: below
-    fy_fx = cam_model.fy / cam_model.fx
-    for i, (depth, item) in enumerate(items):
-        (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = px[4 * i: 4 * i + 4]
-        if isinstance(item, Exhibit):
-            size = cam_model.fx * EXHIBIT_SIZE_M / depth
-            if -size < u < w + size:
-                colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
-                _draw_exhibit(img, float(u), float(v), size, float(v_feet), colour)
-            continue
-        face_w = cam_model.fx * item.face_width_m / depth
-        if u + 3 * face_w < 0 or u - 3 * face_w > w:
-            continue
-        _draw_person(img, item, float(u), float(v), face_w, float(v_sh), float(v_hip),
-                     float(v_feet), fy_fx, rng)
-    return img
+    return draw(scene(cam_model, pose, people, rng, wall_m, exhibits))

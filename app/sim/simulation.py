@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 
@@ -23,7 +23,7 @@ from app.report.sim_outputs import ThinnedSeries
 from app.runtime.agent import Agent
 from app.runtime.attention_drive import AttentionDrive
 from app.runtime.sinks import Sink
-from app.sim.render import project_face, render
+from app.sim.render import draw, project_face, scene
 from app.sim.world import World, check_events
 from app.sim.world_audio import WorldAudio
 from attention.metrics import ClearMot
@@ -39,9 +39,11 @@ from hardware.loop import ControlLoop, LoopState
 from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
-from perception.detector_pool import DetectorPool, single_threaded_opencv
+from perception.detector_pool import single_threaded_opencv
+from perception.faces import Detection, make_detector
 from perception.measurements import FrameResult
 from perception.microphone import AudioBlock
+from perception.region_detection import Region, RegionDetector
 from perception.sound_bearing import microphone_frame
 
 
@@ -87,8 +89,30 @@ class PointingSample:
     aim_error_rad: float
 
 
+HINT_FACES = 4.0  # a face the belief expects is looked for in a square this many widths across
+HINT_MIN_PX = 64  # ... and at least this many pixels
 SETTLE_S = 0.5  # after a change of focus, the gaze shift is not counted as an error
 WALKING_M_S = 0.3  # a person this fast is walking
+
+
+def _find(detector: RegionDetector, sc, hints: list[Region]
+          ) -> tuple[np.ndarray, list[Detection]]:
+    """A camera's frame drawn from its scene, and its faces (on the camera's thread)."""
+    image = draw(sc)
+    return image, detector.detect(image, hints)
+
+
+def _hints(model: CameraModel, pose, positions_m, face_width_m: float) -> list[Region]:
+    """The squares of ``model``'s image where the faces at ``positions_m`` (the belief's people)
+    would be seen from ``pose``, HINT_FACES of their widths across."""
+    out = []
+    for pos in positions_m:
+        face = project_face(model, pose, pos, face_width_m)
+        if face is not None:
+            u, v, w = face
+            half = max(HINT_FACES * w, HINT_MIN_PX) / 2.0
+            out.append((int(u - half), int(v - half), int(u + half) + 1, int(v + half) + 1))
+    return out
 
 
 class Simulation:
@@ -126,10 +150,12 @@ class Simulation:
         self.audio_block_s = audio_block_s
         self.on_frames = on_frames
         self.progress = progress
-        # while running: a pool of one thread per camera, so each camera's frames are found
-        # on a thread of its own, the two side by side, with one YuNet session per camera
-        # (a shared pool of two threads ends up with a session per camera on each thread)
-        self.detectors: dict[str, DetectorPool] = {}
+        # while running: a thread per camera, each drawing its camera's frames and finding
+        # their faces in order (tracking by detection, around the last faces and where the
+        # belief expects faces), the two cameras side by side
+        self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
+        self.hinted = False  # True: also where the belief expects faces
+        self._face_m = cfg.faces.face_width_m
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
         self._body_names = tuple(  # plotted with the face off too: still
@@ -183,27 +209,33 @@ class Simulation:
         self.log.gaze_error.append((math.hypot(err.yaw_rad, err.pitch_rad),
                                     speed >= WALKING_M_S))
 
-    def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
-        """Render both cameras from the eyes' pose now and start finding their faces on the
-        detector pool (the second camera renders while the first one's faces are sought)."""
-        frames = []
+    def _shoot(self, t: float, angles, people) -> tuple[int, list[Future]]:
+        """Set both cameras' scenes from the eyes' pose now (the random draws, in order, here)
+        and have each camera's thread draw its frame and find the faces, while this thread
+        hears the audio. Returns the frames' index and the threads' futures."""
         found = []
+        index = self.pipeline.counts.frames
+        expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
         for cam in self.cfg.cameras:
+            model = self.models[cam.name]
             pose = camera_pose(self.cfg.kinematics, cam, angles)
-            image = render(self.models[cam.name], pose, people, self.rng)
-            frames.append(Frame(cam.name, t, self.pipeline.counts.frames, image))
-            found.append(self.detectors[cam.name].submit(cam.name, image))
+            sc = scene(model, pose, people, self.rng)
+            executor, detector = self.detectors[cam.name]
+            hints = _hints(model, pose, expected, self._face_m)
+            found.append(executor.submit(_find, detector, sc, hints))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
-                        self.models[cam.name], pose, person.position_m,
-                        person.face_width_m) is not None:
+                        model, pose, person.position_m, person.face_width_m) is not None:
                     self.log.first_visible[person.name] = t
-        return frames, found
+        return index, found
 
-    def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
+    def _see(self, t: float, index: int, found: list[Future]) -> None:
         """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
         the log), in the cycle they were taken."""
-        results = self.agent.frames(t, frames, [f.result()[1] for f in found])
+        done = [f.result() for f in found]
+        frames = [Frame(cam.name, t, index, image)
+                  for cam, (image, _) in zip(self.cfg.cameras, done)]
+        results = self.agent.frames(t, frames, [dets for _, dets in done])
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
@@ -276,9 +308,12 @@ class Simulation:
         with single_threaded_opencv(), ExitStack() as pools:
             try:
                 for cam in self.cfg.cameras:
-                    self.detectors[cam.name] = pools.enter_context(
-                        DetectorPool(replace(self.cfg, cameras=(cam,)), 1,
-                                     self.cfg.faces.full_frame_every))
+                    executor = pools.enter_context(ThreadPoolExecutor(
+                        max_workers=1, thread_name_prefix=f"detect-{cam.name}"))
+                    # made on its thread; a model that does not load fails here, not mid-run
+                    base = executor.submit(make_detector, self.cfg.faces, cam).result()
+                    self.detectors[cam.name] = (executor, RegionDetector(
+                        base, self.cfg.faces.full_frame_every))
                 return self._run(emulator, duration)
             finally:
                 face = self.drive.face
