@@ -91,6 +91,10 @@ class PointingSample:
 
 HINT_FACES = 4.0  # a face the belief expects is looked for in a square this many widths across
 HINT_MIN_PX = 64  # ... and at least this many pixels
+# with those hints a wide lens's camera (small faces, small regions) needs its whole frame
+# only every 4th frame (docs/benchmarks.md, "Simulate speed": recall 0.9916 of whole frames)
+WIDE_LENS_RAD = math.radians(40.0)
+WIDE_FULL_FRAME_EVERY = 4
 SETTLE_S = 0.5  # after a change of focus, the gaze shift is not counted as an error
 WALKING_M_S = 0.3  # a person this fast is walking
 
@@ -154,7 +158,7 @@ class Simulation:
         # their faces in order (tracking by detection, around the last faces and where the
         # belief expects faces), the two cameras side by side
         self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
-        self.hinted = False  # True: also where the belief expects faces
+        self.hinted = True  # False: around the last faces only, at the configured cadence
         self._face_m = cfg.faces.face_width_m
         self._audio_t = 0.0
         self._fs = cfg.microphones.sample_rate_hz
@@ -312,8 +316,10 @@ class Simulation:
                         max_workers=1, thread_name_prefix=f"detect-{cam.name}"))
                     # made on its thread; a model that does not load fails here, not mid-run
                     base = executor.submit(make_detector, self.cfg.faces, cam).result()
-                    self.detectors[cam.name] = (executor, RegionDetector(
-                        base, self.cfg.faces.full_frame_every))
+                    every = self.cfg.faces.full_frame_every
+                    if self.hinted and cam.hfov_rad > WIDE_LENS_RAD:
+                        every = max(every, WIDE_FULL_FRAME_EVERY)
+                    self.detectors[cam.name] = (executor, RegionDetector(base, every))
                 return self._run(emulator, duration)
             finally:
                 face = self.drive.face
