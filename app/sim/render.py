@@ -36,7 +36,6 @@ _SHIRTS = ((120, 60, 40), (40, 90, 40), (50, 50, 140), (90, 90, 90), (130, 100, 
 _PANTS = (50, 40, 35)
 _HAIR = ((30, 40, 60), (20, 25, 30), (40, 80, 120), (25, 35, 45))
 _NOISE_PAD = 32
-_NOISE_MAX = 6  # sensor noise: 0 .. this added to every channel
 EXHIBIT_SIZE_M = 0.25  # exhibits are drawn as boxes this wide
 
 
@@ -66,7 +65,7 @@ class _Noise:
         key = (h, w)
         if key not in self._tiles:
             rng = np.random.default_rng(12345)
-            self._tiles[key] = rng.integers(0, _NOISE_MAX + 1, (h + _NOISE_PAD, w + _NOISE_PAD, 3),
+            self._tiles[key] = rng.integers(0, 7, (h + _NOISE_PAD, w + _NOISE_PAD, 3),
                                             dtype=np.uint8)
         return self._tiles[key]
 
@@ -97,13 +96,10 @@ def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray
 
 
 def _noisy_background(column: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """The background's column spread across the rows plus the noise, in one pass (numpy's
-    broadcast add; the colours leave room for the noise, so nothing saturates)."""
-    if int(column.max()) + _NOISE_MAX > 255:  # saturating, in two passes
-        img = cv2.resize(column[:, None, :], noise.shape[1::-1],
-                         interpolation=cv2.INTER_NEAREST)
-        return cv2.add(img, noise, dst=img)
-    return np.add(noise, column[:, None, :])
+    """The background's column spread across the rows (by OpenCV: nearest neighbour copies
+    exactly, 5x faster than numpy's copy of a broadcast view), plus the noise."""
+    img = cv2.resize(column[:, None, :], noise.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+    return cv2.add(img, noise, dst=img)
 
 
 def _pt(u: float, v: float) -> tuple[int, int]:
