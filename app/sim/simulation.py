@@ -23,7 +23,7 @@ from app.report.sim_outputs import ThinnedSeries
 from app.runtime.agent import Agent
 from app.runtime.attention_drive import AttentionDrive
 from app.runtime.sinks import Sink
-from app.sim.render import draw, project_face, scene
+from app.sim.render import project_face, render
 from app.sim.world import World, check_events
 from app.sim.world_audio import WorldAudio
 from attention.metrics import ClearMot
@@ -99,10 +99,9 @@ SETTLE_S = 0.5  # after a change of focus, the gaze shift is not counted as an e
 WALKING_M_S = 0.3  # a person this fast is walking
 
 
-def _find(detector: RegionDetector, sc, hints: list[Region]
+def _find(detector: RegionDetector, image: np.ndarray, hints: list[Region]
           ) -> tuple[np.ndarray, list[Detection]]:
-    """A camera's frame drawn from its scene, and its faces (on the camera's thread)."""
-    image = draw(sc)
+    """A camera's frame and its faces (on the camera's thread)."""
     return image, detector.detect(image, hints)
 
 
@@ -214,19 +213,20 @@ class Simulation:
                                     speed >= WALKING_M_S))
 
     def _shoot(self, t: float, angles, people) -> tuple[int, list[Future]]:
-        """Set both cameras' scenes from the eyes' pose now (the random draws, in order, here)
-        and have each camera's thread draw its frame and find the faces, while this thread
-        hears the audio. Returns the frames' index and the threads' futures."""
+        """Render both cameras from the eyes' pose now and have each camera's thread find the
+        faces (the second camera renders while the first one's are sought, both while this
+        thread hears the audio). Returns the frames' index and the threads' futures."""
         found = []
         index = self.pipeline.counts.frames
         expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
         for cam in self.cfg.cameras:
             model = self.models[cam.name]
             pose = camera_pose(self.cfg.kinematics, cam, angles)
-            sc = scene(model, pose, people, self.rng)
+            # drawn here: on the detection threads the drawing cost more than it saved
+            image = render(model, pose, people, self.rng)
             executor, detector = self.detectors[cam.name]
             hints = _hints(model, pose, expected, self._face_m)
-            found.append(executor.submit(_find, detector, sc, hints))
+            found.append(executor.submit(_find, detector, image, hints))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
