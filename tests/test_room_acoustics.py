@@ -276,3 +276,21 @@ def test_bad_room_keys_are_errors_naming_file_and_key(tmp_path: Path, room: str,
     quiet.write_text("name: w\nduration_s: 10\nroom: {rt60_s: 0, ambient_noise_db: null}\n",
                      encoding="utf-8")
     assert load_world(quiet).room == Room(rt60_s=0.0, ambient_noise_db=None)
+
+
+def test_voices_and_reverberation_made_ahead_give_the_same_blocks() -> None:
+    """``prepare`` makes the room's voices (float32) and late fields before the run, for
+    the run's peak memory; the blocks are the same as when they are made at the first one."""
+    from config import load_config
+
+    cfg = load_config()
+    spec = WorldSpec("w", 2.0, seed=3, people=(
+        PersonSpec("a", ((0.0, 1.5, 0.4, 1.6),), speaking=((0.2, 1.5),), voice_seed=1),
+        PersonSpec("b", ((0.0, 1.2, -0.8, 1.6),), voice_seed=2)),
+        room=Room(rt60_s=0.4, ambient_noise_db=-50.0))
+    ahead, lazy = WorldAudio(World(spec), cfg, 5), WorldAudio(World(spec), cfg, 5)
+    ahead.prepare()
+    assert ahead.voice(0).dtype == np.float32 and 1 not in ahead._voices  # b never speaks
+    mics = ((0.0, 0.0, 1.6), (0.0, 1.0, 0.0))
+    for t0 in (0.0, 0.5, 1.2, 1.8):
+        np.testing.assert_array_equal(ahead.block(t0, 320, mics), lazy.block(t0, 320, mics))

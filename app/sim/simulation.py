@@ -309,6 +309,9 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
+        # the room's voices and reverberation first: their transient then sits on the
+        # imports alone, not on the detectors' sessions as well (the run's peak memory)
+        self.audio.prepare()
         with single_threaded_opencv(), ExitStack() as pools:
             try:
                 for cam in self.cfg.cameras:

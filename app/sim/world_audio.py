@@ -138,12 +138,21 @@ class WorldAudio:
         for cache in (self._voices, self._padded_voices, self._late, self._ambient):
             cache.clear()
 
+    def prepare(self) -> None:
+        """Make every person's voice and late reverberation now (else at the first block)."""
+        for index, spec in enumerate(self.world.spec.people):
+            if spec.speaking:  # as ``block`` asks for them
+                self.voice(index)
+                if self.beta > 0:
+                    self.late_field(index)
+
     def voice(self, index: int) -> np.ndarray:
         """Person ``index``'s voice at 1 m, from world time 0 (made once, then cached)."""
         if index not in self._voices:
             spec = self.world.spec.people[index]
             padded = _padded(dry_voice(spec.voice, spec.voice_seed, spec.speaking,
-                                       self.world.duration_s + _MARGIN_S, self.fs))
+                                       self.world.duration_s + _MARGIN_S, self.fs)
+                             ).astype(np.float32)  # float32: a long world's voices are large
             self._padded_voices[index] = padded
             self._voices[index] = padded[2:-3]  # a view: the voice is kept once
         return self._voices[index]
@@ -165,8 +174,12 @@ class WorldAudio:
                 voice = voice[: int(round(self.world.duration_s * self.fs))]
             dry = voice * _gate(spec, np.arange(voice.size) / self.fs)
             tail = self.late_tail(index)
-            self._late[index] = np.stack(  # float32: a long world's fields are large
-                [oaconvolve(dry, tail[:, ch]).astype(np.float32) for ch in range(2)], axis=1)
+            # float32, filled channel by channel: a long world's fields are large, and
+            # only one channel's float64 convolution is alive at a time
+            field = np.empty((dry.size + tail.shape[0] - 1, 2), dtype=np.float32)
+            for ch in range(2):
+                field[:, ch] = oaconvolve(dry, tail[:, ch])
+            self._late[index] = field
         return self._late[index]
 
     def microphones_m(self, origin_m: Sequence[float],
