@@ -228,7 +228,7 @@ class DoaTracker:
                  beta: float = 1.0, band_hz: tuple[float, float] = (200.0, 7800.0),
                  onset_power: float = 3.0, coherence_power: float = 3.0,
                  speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S, correct_broadside: bool = True,
-                 sigma_scale: float = 1.0, silence_reset_s: float = 0.25,
+                 sigma_scale: float = 1.0, silence_reset_s: float = 0.2,
                  change_frames: int = CHANGE_FRAMES, second_talker: bool = True) -> None:
         if spacing_m <= 0 or sample_rate_hz <= 0:
             raise ValueError("spacing and sample rate must be > 0")
