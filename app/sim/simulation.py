@@ -40,7 +40,7 @@ from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
 from perception.detector_pool import single_threaded_opencv
-from perception.faces import Detection, make_detector
+from perception.faces import make_detector
 from perception.measurements import FrameResult
 from perception.microphone import AudioBlock
 from perception.region_detection import Region, RegionDetector
@@ -99,12 +99,6 @@ SETTLE_S = 0.5  # after a change of focus, the gaze shift is not counted as an e
 WALKING_M_S = 0.3  # a person this fast is walking
 
 
-def _find(detector: RegionDetector, image: np.ndarray, hints: list[Region]
-          ) -> tuple[np.ndarray, list[Detection]]:
-    """A camera's frame and its faces (on the camera's thread)."""
-    return image, detector.detect(image, hints)
-
-
 def _hints(model: CameraModel, pose, positions_m, face_width_m: float) -> list[Region]:
     """The squares of ``model``'s image where the faces at ``positions_m`` (the belief's people)
     would be seen from ``pose``, HINT_FACES of their widths across."""
@@ -153,9 +147,9 @@ class Simulation:
         self.audio_block_s = audio_block_s
         self.on_frames = on_frames
         self.progress = progress
-        # while running: a thread per camera, each drawing its camera's frames and finding
-        # their faces in order (tracking by detection, around the last faces and where the
-        # belief expects faces), the two cameras side by side
+        # while running: a thread per camera, each finding its camera's faces in order
+        # (tracking by detection, around the last faces and where the belief expects
+        # faces), the two cameras side by side
         self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
         self.hinted = True  # False: around the last faces only, at the configured cadence
         self._face_m = cfg.faces.face_width_m
@@ -212,10 +206,11 @@ class Simulation:
         self.log.gaze_error.append((math.hypot(err.yaw_rad, err.pitch_rad),
                                     speed >= WALKING_M_S))
 
-    def _shoot(self, t: float, angles, people) -> tuple[int, list[Future]]:
+    def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
         """Render both cameras from the eyes' pose now and have each camera's thread find the
         faces (the second camera renders while the first one's are sought, both while this
-        thread hears the audio). Returns the frames' index and the threads' futures."""
+        thread hears the audio). Returns the frames and the threads' futures."""
+        frames = []
         found = []
         index = self.pipeline.counts.frames
         expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
@@ -226,20 +221,18 @@ class Simulation:
             image = render(model, pose, people, self.rng)
             executor, detector = self.detectors[cam.name]
             hints = _hints(model, pose, expected, self._face_m)
-            found.append(executor.submit(_find, detector, image, hints))
+            frames.append(Frame(cam.name, t, index, image))
+            found.append(executor.submit(detector.detect, image, hints))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
                     self.log.first_visible[person.name] = t
-        return index, found
+        return frames, found
 
-    def _see(self, t: float, index: int, found: list[Future]) -> None:
+    def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
         """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
         the log), in the cycle they were taken."""
-        done = [f.result() for f in found]
-        frames = [Frame(cam.name, t, index, image)
-                  for cam, (image, _) in zip(self.cfg.cameras, done)]
-        results = self.agent.frames(t, frames, [dets for _, dets in done])
+        results = self.agent.frames(t, frames, [f.result() for f in found])
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
