@@ -16,7 +16,6 @@ import multiprocessing as mp
 import threading
 from collections import deque
 from concurrent.futures import Future
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -128,22 +127,6 @@ class _Worker:
         self.conn.close()
 
 
-def _models(cfg: RobotConfig) -> dict[str, bytes]:
-    """YuNet's model as onnxruntime loads it (``yunet_ort.dynamic_model_bytes``), by path,
-    converted once here (a model that does not convert is left to the worker to report)."""
-    if cfg.faces.detector != "yunet" or cfg.faces.backend != "onnxruntime":
-        return {}
-    from perception.faces import default_yunet_model
-    from perception.yunet_ort import dynamic_model_bytes
-
-    try:
-        path = str(Path(cfg.faces.model_path) if cfg.faces.model_path is not None
-                   else default_yunet_model())
-        return {path: dynamic_model_bytes(path)}
-    except Exception:
-        return {}
-
-
 class DetectorProcesses:
     """``workers`` processes (at most one per camera; cameras share round robin when fewer),
     each detecting and following the mouths of its cameras' frames in order, and with
@@ -161,9 +144,6 @@ class DetectorProcesses:
                 worker = _Worker(ctx, cfg, group)
                 self._workers.append(worker)
                 self._by_camera.update({name: worker for name in group})
-            models = _models(cfg)  # while the workers import
-            for worker in self._workers:
-                worker.conn.send(models)
             for worker in self._workers:  # a model that does not load fails here
                 worker.ready.result()
         except BaseException:

@@ -44,16 +44,12 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
         return _hear(conn, cfg)
     import cv2
 
-    from perception import yunet_ort
     from perception.faces import make_detector
     from perception.mouth_activity import MouthTracker
     from perception.region_detection import RegionDetector
 
     cv2.setNumThreads(1)  # reproducible, and the processes share the cores
     try:
-        models: dict[str, bytes] = conn.recv()  # YuNet as loaded, from the parent
-        convert = yunet_ort.dynamic_model_bytes  # (onnx takes seconds to import)
-        yunet_ort.dynamic_model_bytes = lambda path: models.get(path) or convert(path)
         every = cfg.faces.full_frame_every
         detectors = {}
         for name in cameras:
@@ -80,7 +76,6 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
 
 def _hear(conn: Any, cfg: RobotConfig) -> None:
     """The audio worker: each block's (VadResult, DoaEstimate), as the pipeline finds them."""
-    conn.recv()  # no models
     try:
         vad, doa = audio_analysers(cfg)
     except BaseException as exc:
