@@ -126,7 +126,10 @@ def test_the_microphone_from_an_audio_topic_of_another_process(kind: str) -> Non
     assert np.all(steps > 0.02 - 1e-4)
     # one run: the publisher's stamps kept (best effort may lose a message as it starts)
     assert np.allclose(steps[5:], 0.02, atol=1e-4)
-    assert abs(blocks[-1].stamp_s + 0.02 - clock.now()) < 1.0  # on our clock, recent
+    # on our clock, recent: the sender stamps its samples as it makes them and catches up
+    # without skipping, so on a loaded machine its stamps trail by a second or more (1.29 s
+    # seen); another clock's stamps would be off by hours
+    assert abs(blocks[-1].stamp_s + 0.02 - clock.now()) < 5.0
     x = np.concatenate([b.samples for b in blocks[5:]])  # past the resampler's start
     n = x.shape[0]
     freqs = np.fft.rfftfreq(n, 1 / 16000)
