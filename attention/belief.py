@@ -61,8 +61,9 @@ class PersonEstimate:
     when the track began (seen or heard), ``last_seen_s`` its last face (its start, for a
     speaker not seen yet). ``unseen_speaker``: only heard so far, its range a guess (see
     ``covariance``); such a hypothesis stays 'tentative' until a face takes it over.
-    ``voice_onset_s``: when its current (or last) run of speech began, ``last_voice_s`` its
-    last voiced block credited to it (-inf: never heard)."""
+    ``voice_onset_s``: when its current (or last) run of speech began (its first block's
+    start), ``last_voice_s`` the end of its last voiced block credited to it (-inf: never
+    heard)."""
 
     track_id: int
     stamp_s: float

@@ -42,11 +42,14 @@ class VoiceSteps:
 
     def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
         """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
-        ``cone``: the block's direction is this track's."""
+        ``cone``: the block's direction is this track's. The run spans its blocks whole,
+        from the first one's start to the last one's end: five 20 ms blocks are 100 ms of
+        speech."""
+        half = 0.5 * m.duration_s
         if m.stamp_s > tr.speaking_until_s:
-            tr.voice_onset_s = m.stamp_s
+            tr.voice_onset_s = m.stamp_s - half
             self.counts["voice_onsets"] += 1
-        tr.last_voice_s = m.stamp_s
+        tr.last_voice_s = m.stamp_s + half
         tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
         if cone:
             tr.mic = (tuple(m.origin_m), tuple(m.axis_m))

@@ -68,6 +68,7 @@ class SoundMeasurement:
     axis_m: Vec3
     forward_m: Vec3
     azimuth_rad: float
+    duration_s: float = 0.0  # the block's length about ``stamp_s`` (its centre); 0: not known
 
 
 @dataclass(frozen=True)

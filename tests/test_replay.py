@@ -170,7 +170,9 @@ def test_a_live_log_replays_from_its_first_stamp(tmp_path: Path) -> None:
     assert result["duration_s"] == pytest.approx(1.98)
     assert result["frames"] == 100 and result["detections"] >= 50
     period = cfg.attention.arbiter.period_s
-    assert abs(result["decisions"] - 1.98 / period) <= 3  # not one per period since zero
+    # the period's, and a few urgent ones where a voice may take the floor; not one per
+    # period since zero (about 300,000)
+    assert -3 <= result["decisions"] - 1.98 / period <= 8
     assert result["tracks"] >= 1
 
 

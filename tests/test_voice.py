@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from app.sim.scenarios import LOOK_UP, microphone_pose, sound_measurement
 from attention.belief import Belief
@@ -259,6 +260,28 @@ def test_the_pipeline_decides_at_once_when_a_new_speaker_may_take_the_floor() ->
     assert onset + confirm <= first_urgent <= onset + confirm + 3 * BLOCK
     d = pipe.decide(first_urgent)
     assert d.gaze.reason == "unseen speaker" and not pipe.urgent(first_urgent)
+
+
+def test_a_run_of_speech_spans_its_blocks_whole() -> None:
+    """Five 20 ms blocks credited to ben are 100 ms of speech, from the first block's start
+    to the last one's end: the arbiter's ``speaker_confirm_s`` (0.1 s) is reached with them,
+    and the floor goes to ben."""
+    from attention.arbiter import Arbiter
+
+    b, t = two_people()
+    arbiter = Arbiter(CFG)
+    first = t + BLOCK
+    for _ in range(5):
+        t += BLOCK
+        see(b, (ANNA, BEN), t)
+        b.update_sound(dataclasses.replace(
+            sound_measurement(CFG, LOOK_UP, BEN, t, 0.03, 0.0), duration_s=BLOCK))
+    ben = track_near(b, BEN, t)
+    assert ben.voice_onset_s == first - BLOCK / 2
+    assert ben.last_voice_s - ben.voice_onset_s == pytest.approx(
+        CFG.attention.arbiter.speaker_confirm_s)
+    d = arbiter.step(t, b.persons(t))
+    assert d.gaze.reason == "speaking" and arbiter.focus == ben.track_id
 
 
 class ScriptedVad:

@@ -25,7 +25,7 @@ from perception.sound_bearing import axis_turn_rad, sound_measurement
 from perception.vad import VadResult
 
 FLOOR_WATCH_S = 0.5  # after a voice onset, its first block past the confirm time within
-# this long asks for a decision
+# this long asks for a decision (later ones wait for the arbiter's period)
 
 
 @dataclass
@@ -105,18 +105,18 @@ class Pipeline:
                                  angles)
             self.sound = sound_measurement(
                 self.cfg, block.centre_s, est.cone_angle_rad, math.hypot(est.sigma_rad, turn),
-                est.confidence, True, angles)
+                est.confidence, True, angles, block.duration_s)
             self.belief.update_sound(self.sound)
             onsets = self.belief.counts["voice_onsets"]
             confirm = self.cfg.attention.arbiter.speaker_confirm_s
-            end_s = block.centre_s + block.duration_s
+            start_s = block.centre_s - 0.5 * block.duration_s
+            end_s = block.centre_s + 0.5 * block.duration_s
             if onsets > self._onsets:  # someone began to speak: the floor may change soon
                 self._onsets = onsets
-                self._onset_s = block.centre_s
-                self._floor_due_s = min(self._floor_due_s, end_s + confirm)
-            elif confirm <= block.centre_s - self._onset_s + STAMP_TOLERANCE_S <= FLOOR_WATCH_S:
-                # a gap in the voice may have held the new speech under ``confirm`` at the
-                # due time: its first block past ``confirm`` asks again, once
+                self._onset_s = start_s
+            if confirm <= end_s - self._onset_s + STAMP_TOLERANCE_S <= FLOOR_WATCH_S:
+                # the new speech has lasted ``confirm`` with this block (after any gaps):
+                # it may take the floor now, so this block asks for a decision, once
                 self._floor_due_s = min(self._floor_due_s, end_s)
                 self._onset_s = -math.inf
         return vad.voiced
