@@ -13,12 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from attention.track import Track, cone_hx, well_conditioned
+
+if TYPE_CHECKING:
+    from attention.face_geometry import TrackGeometry
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
 FORBIDDEN = 1e9
@@ -193,7 +197,8 @@ _DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
-                z: np.ndarray, r: np.ndarray, max_gate: float = math.inf
+                z: np.ndarray, r: np.ndarray, max_gate: float = math.inf,
+                geometry: TrackGeometry | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mahalanobis d^2, cost d^2 + ln det S and the bearing-only d^2 (azimuth and elevation,
     2 dof) of every track-face pair.
@@ -203,9 +208,22 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     faces. Returns three (N, M) arrays, ``inf`` where not computed or not finite. Pairs
     whose azimuths alone put them beyond ``max_gate`` are not computed: with many people
     most pairs are far apart, so the cost grows with the pairs that could gate.
+    ``geometry``: the tracks' ``face_geometry.track_geometry`` from the one origin every
+    face shares, if the caller has it: then the pre-gate and S are made per track, not per
+    pair (the same quantities; rounding can differ in the last bit).
     """
     n, m = len(positions_m), len(z)
     out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
+    if geometry is not None:
+        with np.errstate(all="ignore"):
+            pred, hph = geometry.predicted, geometry.hph
+            daz = (z[None, :, 0] - pred[:, None, 0] + math.pi) % (2 * math.pi) - math.pi
+            ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
+            if ii.size == 0:
+                return out[0], out[1], out[2]
+            s = (hph[ii] + r[jj]).reshape(-1, 9)
+            y = z[jj] - pred[ii]
+        return _pair_distances(out, ii, jj, s, y)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
@@ -227,6 +245,15 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
+    return _pair_distances(out, ii, jj, s, y)
+
+
+def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarray,
+                    y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``face_gating``'s three values of the pairs (``ii``, ``jj``) with innovation
+    covariances ``s`` (K, 9) and innovations ``y`` (K, 3, angles not yet wrapped), written
+    into ``out`` (3, N, M)."""
+    with np.errstate(all="ignore"):
         y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
         g = s[:, _COFACTORS].reshape(-1, 4, 6)
@@ -290,7 +317,8 @@ Pairing = tuple[Track | None, FaceMeasurement, str, np.ndarray]
 def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates: Gates,
                     batch: int, positions: np.ndarray | None = None,
                     position_covs: np.ndarray | None = None,
-                    rows: np.ndarray | None = None) -> list[Pairing]:
+                    rows: np.ndarray | None = None,
+                    geometry: TrackGeometry | None = None) -> list[Pairing]:
     """The faces of one camera paired with tracks, each with how it is to be used: 'full'
     (bearing and range), 'bearing' (its bearing gates with a track seen in this or the last
     batch that has no other face of this camera, its range does not: one camera cannot see
@@ -298,7 +326,8 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     the bearing of such a track that has its face: dropped) or 'new' (start a track); and
     the face's covariance as an array. ``batch`` is the number of this face batch;
     ``positions`` (N, 3) and ``position_covs`` (N, 3, 3) the tracks' positions and their
-    covariances stacked, and ``rows`` the faces' ``face_arrays``, if the caller has them."""
+    covariances stacked, ``rows`` the faces' ``face_arrays`` and ``geometry`` the tracks'
+    ``face_geometry.track_geometry`` from the faces' shared origin, if the caller has them."""
     if rows is None:
         rows = face_arrays(faces)
     r = rows[:, 6:].reshape(-1, 3, 3)
@@ -318,10 +347,11 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     else:
         tracks = [all_tracks[k] for k in direct]
         positions, cov = positions[direct], cov[direct]
+        geometry = None if geometry is None else geometry.take(direct)
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
     d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
-                                       max(gates.face, gates.exclusion))
+                                       max(gates.face, gates.exclusion), geometry)
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them

@@ -41,6 +41,7 @@ import numpy as np
 from attention.association import Gates, associate_faces, face_position, valid_sound
 from attention.belief_voice import VoiceSteps
 from attention.face_batch import valid_faces
+from attention.face_geometry import shared_origin, track_geometry
 from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
 from attention.track import MotionModel, Track, healthy
 from attention.visibility import CameraView, hidden_behind
@@ -224,10 +225,14 @@ class Belief(VoiceSteps):
                 group, rows = valid, face_rows
             else:
                 group, rows = [valid[j] for j in at], face_rows[at]
+            origin = shared_origin(rows) if len(x_all) else None
+            geometry = None if origin is None else track_geometry(x_all, p_all, origin)
             pairs = associate_faces(self._tracks, group, self.gates,
-                                    self.counts["face_batches"], pos, p_all[:, :3, :3], rows)
+                                    self.counts["face_batches"], pos, p_all[:, :3, :3], rows,
+                                    geometry)
             rows_out: list = []
-            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows, rows_out)
+            updates = camera_updates(self._tracks, pairs, x_all, p_all, rows, rows_out,
+                                     geometry)
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:

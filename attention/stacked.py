@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from attention.track import (
     Track,
 )
 from perception.measurements import FaceMeasurement
+
+if TYPE_CHECKING:
+    from attention.face_geometry import TrackGeometry
 
 TWO_PI = 2.0 * math.pi
 
@@ -110,7 +114,8 @@ FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: re
 
 def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
                  covs: Sequence[np.ndarray], rows: np.ndarray | None = None,
-                 rows_out: list | None = None) -> list[FaceUpdate | str]:
+                 rows_out: list | None = None, geometry: TrackGeometry | None = None
+                 ) -> list[FaceUpdate | str]:
     """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
     stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
     once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
@@ -119,31 +124,39 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
     caller has them (then ``covs`` is not read). When every pair is updated here,
     ``rows_out`` (if given) gets the new states and covariances stacked and the views
-    returned for them (``predict_all``'s ``rows``). Nothing is changed."""
+    returned for them (``predict_all``'s ``rows``). ``geometry``: the tracks'
+    ``face_geometry.track_geometry`` from the faces' shared origin, if the caller has it
+    (then h(x), P H' and H P H' are taken from it: numpy's angles, not ``math``'s, so the
+    floats can differ from the one-track update's in the last bit). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
     if rows is None:
         rows = face_arrays(faces)
         covs_given = True
     else:
         covs_given = False
-    # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
-    # (numpy's round differently in the last bit), the rest the same floats in numpy
-    d = x[:, :3] - rows[:, 3:6]
-    dx, dy, dz = d.T.tolist()
-    rxy = list(map(math.hypot, dx, dy))
-    hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
-    hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
+    if geometry is None:
+        # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
+        # (numpy's round differently in the last bit), the rest the same floats in numpy
+        d = x[:, :3] - rows[:, 3:6]
+        dx, dy, dz = d.T.tolist()
+        rxy = list(map(math.hypot, dx, dy))
+        hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
+        hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
+        hx_all = hx.T
+    else:
+        hx_all = geometry.predicted
     lim = LINEAR_BEARING_RAD
-    linear = ((np.abs((rows[:, 0] - hx[0] + math.pi) % TWO_PI - math.pi) <= lim)
-              & (np.abs(rows[:, 1] - hx[1]) <= lim))
+    linear = ((np.abs((rows[:, 0] - hx_all[:, 0] + math.pi) % TWO_PI - math.pi) <= lim)
+              & (np.abs(rows[:, 1] - hx_all[:, 1]) <= lim))
     if linear.all():
         idx: list[int] = list(range(len(faces)))
-        x0, p0, sel, pred = x, p, rows.copy(), hx.T  # a copy: R is rescaled below
+        x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
     else:
         idx = np.flatnonzero(linear).tolist()
         if not idx:
             return out
-        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx.T[idx]
+        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx_all[idx]
+        geometry = None if geometry is None else geometry.take(idx)
     r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
         else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
@@ -151,9 +164,12 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
     r[:, 2, :] *= scale
     r[:, :, 2] *= scale
-    h = _face_jacobians(x0, origin)
-    pht = p0 @ h.transpose(0, 2, 1)
-    s = h @ pht + r
+    if geometry is None:
+        h = _face_jacobians(x0, origin)
+        pht = p0 @ h.transpose(0, 2, 1)
+        s = h @ pht + r
+    else:
+        pht, s = geometry.pht, geometry.hph + r
     try:
         si = np.linalg.inv(s)
     except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
@@ -191,12 +207,14 @@ def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
 
 def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
                    p_all: np.ndarray, rows: np.ndarray | None = None,
-                   rows_out: list | None = None) -> dict[int, FaceUpdate | str]:
+                   rows_out: list | None = None, geometry: TrackGeometry | None = None
+                   ) -> dict[int, FaceUpdate | str]:
     """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
     ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
-    ``face_updates``, when the pairs update every track, in order."""
+    ``face_updates``, when the pairs update every track, in order; ``geometry`` the tracks'
+    ``face_geometry.track_geometry``, in order, if the faces share an origin."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
@@ -205,11 +223,13 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     at = [row[id(pairs[k][0])] for k in full]
     if at != list(range(len(tracks))):  # else every track in order: no copies
         x_all, p_all, rows_out = x_all[at], p_all[at], None
+        geometry = None if geometry is None else geometry.take(at)
     faces = [pairs[k][1] for k in full]
     if rows is None:
-        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out)
+        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out,
+                            geometry)
     else:
-        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out)
+        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out, geometry)
     return dict(zip(full, done))
 
 

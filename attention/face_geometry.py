@@ -1,0 +1,55 @@
+"""The tracks as one camera sees them: predicted azimuth, elevation and range, and the
+products P H' and H P H' of the face model's Jacobian H, for every track at once.
+
+A batch's faces of one camera share its origin, so these depend on the track alone: made
+once per camera, they serve both the gating of every track-face pair
+(``association.face_gating``) and the updates of the pairs assigned
+(``stacked.face_updates``), instead of being made per pair for the one and again for the
+other. The angles are numpy's ``arctan2`` (the one-track filter's ``math.atan2`` can differ
+in the last bit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from attention.association import offset_jacobians
+
+
+@dataclass(frozen=True)
+class TrackGeometry:
+    """Per track (N of them) seen from ``origin_m``: ``predicted`` (N, 3) azimuth, elevation,
+    range; ``pht`` (N, 6, 3) P H'; ``hph`` (N, 3, 3) H P H' (H = ``track.face_jacobian``)."""
+
+    origin_m: np.ndarray
+    predicted: np.ndarray
+    pht: np.ndarray
+    hph: np.ndarray
+
+    def take(self, rows: list[int]) -> TrackGeometry:
+        """The geometry of the tracks at ``rows`` (in that order)."""
+        return TrackGeometry(self.origin_m, self.predicted[rows], self.pht[rows],
+                             self.hph[rows])
+
+
+def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackGeometry:
+    """The geometry of tracks with states ``x`` (N, 6) and covariances ``p`` (N, 6, 6) seen
+    from ``origin_m`` (3,); P H' and H P H' in the one-track update's order (P H' first)."""
+    d = x[:, :3] - origin_m
+    h = np.zeros((len(x), 3, 6))
+    _, rxy, rng = offset_jacobians(d, h)
+    predicted = np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy), rng))
+    pht = p @ h.transpose(0, 2, 1)
+    return TrackGeometry(origin_m, predicted, pht, h @ pht)
+
+
+def shared_origin(rows: np.ndarray) -> np.ndarray | None:
+    """The origin of faces whose ``face_arrays`` are ``rows`` if they all share it, else
+    None (then the gating and updates take each pair's own)."""
+    if len(rows) == 0:
+        return None
+    origins = rows[:, 3:6]
+    first = origins[0]
+    return first.copy() if (origins == first).all() else None

@@ -1,0 +1,71 @@
+"""The per-camera track geometry gives the gating and the updates of the per-pair and the
+one-track computations, to rounding: the same pairs gated, the same d^2, the same filters."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from attention.association import RANGE_GATE_INFLATION, face_arrays, face_gating
+from attention.face_geometry import shared_origin, track_geometry
+from attention.stacked import face_updates, predict_all
+from tests.test_belief_stacked import MODEL, ORIGIN, copies, crowd, face_at, stacked
+
+
+def noisy_faces(tracks: list, seed: int, off_every: int = 0) -> list:
+    """A face near each track (every ``off_every``-th far off in bearing: iterated)."""
+    rng = np.random.default_rng(seed)
+    faces = []
+    for k, tr in enumerate(tracks):
+        noise = (rng.normal(0.0, 0.004), rng.normal(0.0, 0.004), rng.normal(0.0, 0.2))
+        if off_every and k % off_every == 3:
+            noise = (0.08, 0.0, 0.0)
+        faces.append(face_at(tr.kf.x[:3], 0.1, noise))
+    return faces
+
+
+def test_updates_from_the_geometry_match_the_one_track_filter() -> None:
+    for seed in range(5):
+        tracks = crowd(25, 10 + seed)
+        predict_all(tracks, 0.1, MODEL)
+        faces = noisy_faces(tracks, seed, off_every=7)
+        rows = face_arrays(faces)
+        x, p = stacked(tracks)
+        origin = shared_origin(rows)
+        assert origin is not None
+        done = face_updates(x, p, faces, (), rows, None, track_geometry(x, p, origin))
+        ref = copies(tracks)
+        for k, (tr, m, got) in enumerate(zip(ref, faces, done)):
+            if k % 7 == 3:
+                assert got == "iterate"
+                continue
+            assert tr.update_face(m, np.array(m.covariance))  # filterpy's equations
+            assert isinstance(got, tuple)
+            assert np.allclose(got[0], tr.kf.x, rtol=1e-9, atol=1e-12)
+            assert np.allclose(got[1], tr.kf.P, rtol=1e-9, atol=1e-15)
+
+
+def test_gating_from_the_geometry_matches_the_per_pair_gating() -> None:
+    for seed in range(5):
+        tracks = crowd(30, 20 + seed)
+        predict_all(tracks, 0.1, MODEL)
+        faces = noisy_faces(tracks[::2], seed)  # half the tracks seen, the rest not
+        rows = face_arrays(faces)
+        x, p = stacked(tracks)
+        r = rows[:, 6:].reshape(-1, 3, 3).copy()
+        r[:, 2, 2] *= RANGE_GATE_INFLATION
+        args = (x[:, :3], p[:, :3, :3], rows[:, 3:6], rows[:, :3], r, 16.0)
+        want = face_gating(*args)
+        got = face_gating(*args, track_geometry(x, p, np.asarray(ORIGIN)))
+        for a, b in zip(got, want):
+            assert np.array_equal(np.isinf(a), np.isinf(b))
+            assert np.allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=1e-9, atol=1e-9)
+
+
+def test_faces_from_two_origins_share_none() -> None:
+    tracks = crowd(3, 4)
+    faces = noisy_faces(tracks, 0)
+    rows = face_arrays(faces)
+    assert np.array_equal(shared_origin(rows), np.asarray(ORIGIN))
+    rows[1, 4] += 0.01
+    assert shared_origin(rows) is None
+    assert shared_origin(rows[:0]) is None
