@@ -217,7 +217,9 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     if geometry is not None:
         with np.errstate(all="ignore"):
             pred, hph = geometry.predicted, geometry.hph
-            daz = (z[None, :, 0] - pred[:, None, 0] + math.pi) % (2 * math.pi) - math.pi
+            daz = z[None, :, 0] - pred[:, None, 0]
+            if not np.abs(z[:, 0]).max() + np.abs(pred[:, 0]).max() < math.pi:
+                daz = (daz + math.pi) % (2 * math.pi) - math.pi  # some may need wrapping
             ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
             if ii.size == 0:
                 return out[0], out[1], out[2]

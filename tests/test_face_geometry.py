@@ -45,8 +45,11 @@ def test_updates_from_the_geometry_match_the_one_track_filter() -> None:
 
 
 def test_gating_from_the_geometry_matches_the_per_pair_gating() -> None:
-    for seed in range(5):
+    for seed in range(6):
         tracks = crowd(30, 20 + seed)
+        if seed % 2:  # behind the robot, about azimuth +-pi: the differences wrap
+            for tr in tracks:
+                tr.kf.x = tr.kf.x * np.array([-1.0, 0.3, 1.0, 1.0, 1.0, 1.0])
         predict_all(tracks, 0.1, MODEL)
         faces = noisy_faces(tracks[::2], seed)  # half the tracks seen, the rest not
         rows = face_arrays(faces)
