@@ -15,7 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from attention.association import offset_jacobians
+from attention.association import _COFACTORS, _DET_TERMS, offset_jacobians
+
+_ADJUGATE = np.array([0, 3, 4, 3, 1, 5, 4, 5, 2])  # c00 c01 c02 / c01 c11 c12 / c02 c12 c22
 
 
 @dataclass(frozen=True)
@@ -53,3 +55,17 @@ def shared_origin(rows: np.ndarray) -> np.ndarray | None:
     origins = rows[:, 3:6]
     first = origins[0]
     return first.copy() if (origins == first).all() else None
+
+
+def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
+    """The inverses of symmetric 3x3 matrices ``s`` (K, 3, 3) by their cofactors (a few
+    numpy calls, not a LAPACK call per matrix); None if any determinant is not positive
+    and finite (``s`` is then no covariance: the caller takes another way)."""
+    s9 = s.reshape(-1, 9)
+    g = s9[:, _COFACTORS].reshape(-1, 4, 6)
+    c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
+    det = np.add.reduce(s9[:, :3] * c[:, _DET_TERMS], axis=1)
+    with np.errstate(all="ignore"):
+        if not (det > 0.0).all() or not np.isfinite(det).all():
+            return None
+    return c[:, _ADJUGATE].reshape(-1, 3, 3) / det[:, None, None]

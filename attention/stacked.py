@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from attention.association import Pairing, face_arrays, offset_jacobians
+from attention.face_geometry import TrackGeometry, symmetric_inverse
 from attention.track import (
     COAST_AFTER_S,
     LINEAR_BEARING_RAD,
@@ -26,9 +26,6 @@ from attention.track import (
     Track,
 )
 from perception.measurements import FaceMeasurement
-
-if TYPE_CHECKING:
-    from attention.face_geometry import TrackGeometry
 
 TWO_PI = 2.0 * math.pi
 
@@ -77,11 +74,18 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
+    p36 = p.reshape(-1, 36)
+    a = p36[:, _HEALTH]  # the position block row by row, then the velocity variances
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
-        return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
-                & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
-                & conditioned_minors(p[:, :3, :3].reshape(-1, 9)))
+        return (np.isfinite(p36.sum(axis=1) + x.sum(axis=1))
+                & (a[:, _VARIANCES].min(axis=1) > 0.0) & conditioned_minors(a))
+
+
+# of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
+# six variances among those
+_HEALTH = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14, 21, 28, 35])
+_VARIANCES = np.array([0, 4, 8, 9, 10, 11])
 
 
 # the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
@@ -91,9 +95,9 @@ _DIAGONAL = np.array([0, 4, 8])
 
 
 def conditioned_minors(a: np.ndarray) -> np.ndarray:
-    """The leading minors of the correlation matrices of (K, 9) matrices (row-major) exceed
-    ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
-    checked here)."""
+    """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
+    the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
+    floats; the diagonal is not checked here)."""
     a00, a01, a10, a11, a22 = a[:, 0], a[:, 1], a[:, 3], a[:, 4], a[:, 8]
     d01 = a00 * a11
     g = a[:, _MINORS].reshape(-1, 4, 3)
@@ -142,12 +146,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         rxy = list(map(math.hypot, dx, dy))
         hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
         hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
-        hx_all = hx.T
-    else:
+        hx_all, y_all = hx.T, None
+        lim = LINEAR_BEARING_RAD
+        linear = ((np.abs((rows[:, 0] - hx_all[:, 0] + math.pi) % TWO_PI - math.pi) <= lim)
+                  & (np.abs(rows[:, 1] - hx_all[:, 1]) <= lim))
+    else:  # the innovations first, wrapped once for the linear test and the update
         hx_all = geometry.predicted
-    lim = LINEAR_BEARING_RAD
-    linear = ((np.abs((rows[:, 0] - hx_all[:, 0] + math.pi) % TWO_PI - math.pi) <= lim)
-              & (np.abs(rows[:, 1] - hx_all[:, 1]) <= lim))
+        y_all = rows[:, :3] - hx_all
+        y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
+        linear = np.abs(y_all[:, :2]).max(axis=1) <= LINEAR_BEARING_RAD
     if linear.all():
         idx: list[int] = list(range(len(faces)))
         x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
@@ -156,7 +163,8 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         if not idx:
             return out
         x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx_all[idx]
-        geometry = None if geometry is None else geometry.take(idx)
+        if geometry is not None:
+            geometry, y_all = geometry.take(idx), y_all[idx]
     r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
         else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
@@ -168,15 +176,19 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         h = _face_jacobians(x0, origin)
         pht = p0 @ h.transpose(0, 2, 1)
         s = h @ pht + r
+        try:
+            si = np.linalg.inv(s)
+        except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
+            return out
+        y = z - pred
+        y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
     else:
-        pht, s = geometry.pht, geometry.hph + r
-    try:
-        si = np.linalg.inv(s)
-    except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
-        return out
+        pht, y = geometry.pht, y_all
+        assert y is not None
+        si = symmetric_inverse(geometry.hph + r)
+        if si is None:  # one singular S: take the pairs one by one
+            return out
     k_gain = pht @ si
-    y = z - pred
-    y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
     x1 = x0 + (k_gain @ y[..., None])[..., 0]
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from attention.association import RANGE_GATE_INFLATION, face_arrays, face_gating
-from attention.face_geometry import shared_origin, track_geometry
+from attention.face_geometry import shared_origin, symmetric_inverse, track_geometry
 from attention.stacked import face_updates, predict_all
 from tests.test_belief_stacked import MODEL, ORIGIN, copies, crowd, face_at, stacked
 
@@ -72,3 +72,18 @@ def test_faces_from_two_origins_share_none() -> None:
     rows[1, 4] += 0.01
     assert shared_origin(rows) is None
     assert shared_origin(rows[:0]) is None
+
+
+def test_symmetric_inverse_is_numpys_and_refuses_what_is_no_covariance() -> None:
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(50, 3, 3))
+    s = a @ a.transpose(0, 2, 1) * 10.0 ** rng.uniform(-6, 2, (50, 1, 1)) + 1e-9 * np.eye(3)
+    got = symmetric_inverse(s)
+    assert got is not None
+    assert np.allclose(got @ s, np.eye(3), atol=1e-7)
+    assert np.allclose(got, np.linalg.inv(s), rtol=1e-7, atol=0.0)
+    singular = s.copy()
+    singular[3] = np.outer(a[3, 0], a[3, 0])
+    assert symmetric_inverse(singular) is None
+    s[5, 0, 0] = np.nan
+    assert symmetric_inverse(s) is None
