@@ -215,16 +215,17 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     n, m = len(positions_m), len(z)
     out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
     if geometry is not None:
-        with np.errstate(all="ignore"):
-            pred, hph = geometry.predicted, geometry.hph
-            daz = z[None, :, 0] - pred[:, None, 0]
-            if not np.abs(z[:, 0]).max() + np.abs(pred[:, 0]).max() < math.pi:
-                daz = (daz + math.pi) % (2 * math.pi) - math.pi  # some may need wrapping
-            ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
-            if ii.size == 0:
-                return out[0], out[1], out[2]
-            s = (hph[ii] + r[jj]).reshape(-1, 9)
-            y = z[jj] - pred[ii]
+        # (the tracks' states and the faces are finite here: no errstate needed)
+        pred, hph = geometry.predicted, geometry.hph
+        daz = z[None, :, 0] - pred[:, None, 0]
+        if not (np.maximum.reduce(np.abs(z[:, 0])) + np.maximum.reduce(np.abs(pred[:, 0]))
+                < math.pi):
+            daz = (daz + math.pi) % (2 * math.pi) - math.pi  # some may need wrapping
+        ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
+        if ii.size == 0:
+            return out[0], out[1], out[2]
+        s = (hph[ii] + r[jj]).reshape(-1, 9)
+        y = z[jj] - pred[ii]
         return _pair_distances(out, ii, jj, s, y)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
@@ -273,7 +274,7 @@ def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarr
         # a finite cost has det S > 0 (its log is finite)
         ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
-    if ok.all():
+    if np.logical_and.reduce(ok):
         out[:, ii, jj] = vals
     else:
         out[:, ii[ok], jj[ok]] = vals[:, ok]
@@ -285,9 +286,10 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     if d2.size == 0:
         return []
     ok = d2 <= gate
-    if not ok.any():
+    if not np.logical_or.reduce(ok, axis=None):
         return []
-    if ok.sum(axis=0).max() <= 1 and ok.sum(axis=1).max() <= 1:
+    per_face, per_track = np.add.reduce(ok, axis=0), np.add.reduce(ok, axis=1)
+    if np.maximum.reduce(per_face) <= 1 and np.maximum.reduce(per_track) <= 1:
         # no track or face in two gated pairs: the optimal assignment takes them all (any
         # other has a forbidden pair more), in row order as linear_sum_assignment gives
         rows, cols = np.nonzero(ok)

@@ -51,13 +51,13 @@ def valid_faces(faces: Sequence[FaceMeasurement]
         return kept, face_arrays(kept)
     rng, c00, c11, c22 = a[:, 3], a[:, 7], a[:, 11], a[:, 15]
     with np.errstate(all="ignore"):
-        ok = (((a > _LOW) & (a <= _HIGH)).all(axis=1)
+        ok = (np.logical_and.reduce((a > _LOW) & (a <= _HIGH), axis=1)
               & ((1e-5 * rng) ** 2 <= c22) & (c22 <= rng**2)
               # symmetric: c00, c11 and c22 are positive here, their abs() themselves
-              & (np.abs(a[:, _UPPER] - a[:, _LOWER]) <= (1e-9 * (c00 + c11 + c22))[:, None]
-                 ).all(axis=1)
+              & np.logical_and.reduce(np.abs(a[:, _UPPER] - a[:, _LOWER])
+                                      <= (1e-9 * (c00 + c11 + c22))[:, None], axis=1)
               & conditioned_minors(a[:, 7:]))
-    if ok.all():
+    if np.logical_and.reduce(ok):
         return list(faces), a[:, 1:]
     keep = ok.tolist()
     return [m for m, k in zip(faces, keep) if k], a[ok, 1:]

@@ -54,7 +54,7 @@ def shared_origin(rows: np.ndarray) -> np.ndarray | None:
         return None
     origins = rows[:, 3:6]
     first = origins[0]
-    return first.copy() if (origins == first).all() else None
+    return first.copy() if np.logical_and.reduce(origins == first, axis=None) else None
 
 
 def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
@@ -66,6 +66,6 @@ def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
     c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
     det = np.add.reduce(s9[:, :3] * c[:, _DET_TERMS], axis=1)
     with np.errstate(all="ignore"):
-        if not (det > 0.0).all() or not np.isfinite(det).all():
+        if not np.logical_and.reduce((det > 0.0) & np.isfinite(det)):
             return None
     return c[:, _ADJUGATE].reshape(-1, 3, 3) / det[:, None, None]

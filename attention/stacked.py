@@ -46,11 +46,16 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
         tracks[0].predict_to(t_s, model)
         return None
     groups: dict[tuple[float, bool], list[Track]] = {}
-    for tr in tracks:
-        dt = t_s - tr.t_s
-        if dt > 0.0:
-            # Track.coasting, inline
-            groups.setdefault((dt, t_s - tr.last_seen_s > COAST_AFTER_S), []).append(tr)
+    times = [tr.t_s for tr in tracks]
+    coasting = [t_s - tr.last_seen_s > COAST_AFTER_S for tr in tracks]  # Track.coasting
+    if times and times.count(times[0]) == len(times) \
+            and coasting.count(coasting[0]) == len(coasting):  # the usual case: one group
+        if t_s - times[0] > 0.0:
+            groups[t_s - times[0], coasting[0]] = list(tracks)
+    else:
+        for tr, t0, coast in zip(tracks, times, coasting):
+            if t_s - t0 > 0.0:
+                groups.setdefault((t_s - t0, coast), []).append(tr)
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
@@ -62,7 +67,7 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
         p = f @ ps @ f.T + q
-        for tr, xi, pi in zip(group, x, p):
+        for tr, xi, pi in zip(group, list(x), list(p)):
             tr.kf.x, tr.kf.P = xi, pi
             tr.t_s = t_s
     if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
@@ -78,8 +83,8 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     a = p36[:, _HEALTH]  # the position block row by row, then the velocity variances
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
-        return (np.isfinite(p36.sum(axis=1) + x.sum(axis=1))
-                & (a[:, _VARIANCES].min(axis=1) > 0.0) & conditioned_minors(a))
+        return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
+                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0) & conditioned_minors(a))
 
 
 # of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
@@ -154,8 +159,8 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         hx_all = geometry.predicted
         y_all = rows[:, :3] - hx_all
         y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
-        linear = np.abs(y_all[:, :2]).max(axis=1) <= LINEAR_BEARING_RAD
-    if linear.all():
+        linear = np.maximum.reduce(np.abs(y_all[:, :2]), axis=1) <= LINEAR_BEARING_RAD
+    if np.logical_and.reduce(linear):
         idx: list[int] = list(range(len(faces)))
         x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
     else:
