@@ -194,6 +194,10 @@ _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
 _PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
 _DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
+_D2_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # y' adj(S) y = these . (q * c)
+# the bearing's y' adj(S_2x2) y = y0^2 S11 - 2 y0 y1 S01 + y1^2 S00: products q, S, weights
+_BEARING_Q, _BEARING_S = np.array([0, 3, 1]), np.array([4, 1, 0])
+_BEARING_WEIGHTS = np.array([1.0, -2.0, 1.0])
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -264,11 +268,9 @@ def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarr
         det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
         yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
-        t = q * c
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        d2 = np.divide(np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1),
-                       det, out=vals[0])
-        d2_bearing = np.divide(q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0],
+        d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
+        d2_bearing = np.divide((q[:, _BEARING_Q] * s[:, _BEARING_S]) @ _BEARING_WEIGHTS,
                                c[:, 2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
@@ -338,10 +340,13 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
         if position_covs is None else position_covs
     # the trace (>= the largest eigenvalue), summed in np.trace's order
-    spread = (cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]).tolist()
+    spread = cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]
     limit = REACQUIRE_SIGMA_M**2
-    direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread))
-              if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
+    if len(spread) and np.maximum.reduce(spread) <= limit:  # all certain enough (no nan)
+        direct = list(range(len(all_tracks)))
+    else:
+        direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread.tolist()))
+                  if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
     if not direct:
         return [(None, m, "new", r[j]) for j, m in enumerate(faces)]
     if positions is None:
@@ -357,6 +362,8 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
                                        max(gates.face, gates.exclusion), geometry)
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
+    if len(pairs) == len(faces):  # every face assigned (the usual case)
+        return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []

@@ -212,11 +212,14 @@ class Belief(VoiceSteps):
         old = list(self._tracks)
         x_all, p_all = stacked if stacked is not None else stack(old)
         pos = predicted = np.ascontiguousarray(x_all[:, :3])
-        fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
         hit: set[int] = set()
         by_camera: dict[str, list[int]] = {}
-        for j, m in enumerate(valid):
-            by_camera.setdefault(m.camera, []).append(j)
+        cameras = [m.camera for m in valid]
+        if cameras and cameras.count(cameras[0]) == len(cameras):  # the usual case: one
+            by_camera[cameras[0]] = list(range(len(cameras)))
+        else:
+            for j, camera in enumerate(cameras):
+                by_camera.setdefault(camera, []).append(j)
         for g, at in enumerate(by_camera.values()):
             if g > 0:  # the tracks as the previous camera's faces left them
                 x_all, p_all = stack(self._tracks)
@@ -265,6 +268,7 @@ class Belief(VoiceSteps):
         # track was hit, nobody needs it)
         seen = np.zeros(len(old), dtype=bool)
         if any(tr.id not in hit for tr in old):
+            fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
             for v in views:
                 seen = seen | (v.sees_many(predicted) & ~hidden_behind(
                     predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))

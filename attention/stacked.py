@@ -236,9 +236,12 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
         return {}  # the track's own update: the same floats, sooner for one
-    row = {id(tr): i for i, tr in enumerate(tracks)}
-    at = [row[id(pairs[k][0])] for k in full]
-    if at != list(range(len(tracks))):  # else every track in order: no copies
+    if len(full) == len(tracks) and all(pairs[k][0] is tr for k, tr in zip(full, tracks)):
+        at = None  # every track in order: no copies
+    else:
+        row = {id(tr): i for i, tr in enumerate(tracks)}
+        at = [row[id(pairs[k][0])] for k in full]
+    if at is not None:
         x_all, p_all, rows_out = x_all[at], p_all[at], None
         geometry = None if geometry is None else geometry.take(at)
     faces = [pairs[k][1] for k in full]

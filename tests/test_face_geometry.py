@@ -3,11 +3,14 @@ one-track computations, to rounding: the same pairs gated, the same d^2, the sam
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from attention.association import RANGE_GATE_INFLATION, face_arrays, face_gating
 from attention.face_geometry import shared_origin, symmetric_inverse, track_geometry
 from attention.stacked import face_updates, predict_all
+from attention.track import face_hx, face_jacobian, face_residual
 from tests.test_belief_stacked import MODEL, ORIGIN, copies, crowd, face_at, stacked
 
 
@@ -87,3 +90,24 @@ def test_symmetric_inverse_is_numpys_and_refuses_what_is_no_covariance() -> None
     assert symmetric_inverse(singular) is None
     s[5, 0, 0] = np.nan
     assert symmetric_inverse(s) is None
+
+
+def test_gating_distances_are_the_one_pair_quadratic_forms() -> None:
+    tracks = crowd(12, 30)
+    predict_all(tracks, 0.1, MODEL)
+    faces = noisy_faces(tracks, 1)
+    rows = face_arrays(faces)
+    x, p = stacked(tracks)
+    r = rows[:, 6:].reshape(-1, 3, 3)
+    d2, cost, d2_bearing = face_gating(x[:, :3], p[:, :3, :3], rows[:, 3:6], rows[:, :3], r,
+                                       math.inf, track_geometry(x, p, np.asarray(ORIGIN)))
+    for i, tr in enumerate(tracks):
+        h = face_jacobian(tr.kf.x, ORIGIN)
+        for j in range(len(faces)):
+            s = h @ tr.kf.P @ h.T + r[j]
+            y = face_residual(rows[j, :3].copy(), face_hx(tr.kf.x, ORIGIN))
+            want = float(y @ np.linalg.solve(s, y))
+            assert math.isclose(d2[i, j], want, rel_tol=1e-9)
+            assert math.isclose(cost[i, j], want + math.log(np.linalg.det(s)), rel_tol=1e-9)
+            bearing = float(y[:2] @ np.linalg.solve(s[:2, :2], y[:2]))
+            assert math.isclose(d2_bearing[i, j], bearing, rel_tol=1e-9)
