@@ -39,7 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from attention.association import Gates, associate_faces, face_position, valid_sound
-from attention.belief_voice import VoiceSteps
+from attention.belief_life import LifeCycleSteps
 from attention.face_batch import valid_faces
 from attention.face_geometry import shared_origin, track_geometry
 from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
@@ -88,34 +88,10 @@ def _vec(a: Iterable[float]) -> Vec3:
     return tuple(float(v) for v in a)  # type: ignore[return-value]
 
 
-def _position_d2(a: Track, b: Track) -> float | None:
-    """Squared Mahalanobis distance of two tracks' positions under both their covariances
-    (3 dof); None if that sum is singular."""
-    fit = _position_fit(a, b)
-    return None if fit is None else fit[0]
-
-
-def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
-    """(squared Mahalanobis distance, cost) of two tracks' positions under both their
-    covariances S = Pa + Pb: the cost d^2 + ln det S is the negative log likelihood up to a
-    constant, so a very uncertain track does not win by its spread alone; None if S is
-    singular."""
-    d = a.kf.x[:3] - b.kf.x[:3]
-    s = a.kf.P[:3, :3] + b.kf.P[:3, :3]
-    sign, logdet = np.linalg.slogdet(s)
-    if sign <= 0:
-        return None
-    try:
-        d2 = float(d @ np.linalg.solve(s, d))
-    except np.linalg.LinAlgError:
-        return None
-    return d2, d2 + float(logdet)
-
-
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
 
 
-class Belief(VoiceSteps):
+class Belief(LifeCycleSteps):
     """Where the people around the robot are, in the global frame, and who is speaking.
 
     ``reorder_window_s`` > 0 holds measurements back that long (by their stamps) and applies
@@ -286,123 +262,6 @@ class Belief(VoiceSteps):
         self.counts["created"] += 1
         self._promote(tr, m.score)
         return tr
-
-    def _promote(self, tr: Track, score: float = 0.0) -> bool:
-        """Confirm a tentative track with M hits in its window (fewer when it is far from
-        every other track: then it cannot be one of them; one when its first face, of
-        ``score``, is that sure besides); True if it was."""
-        if tr.status != "tentative":
-            return False
-        need = self.settings.confirm_hits
-        if self._isolated(tr):
-            need = min(need, self.settings.confirm_hits_isolated)
-            if score >= self.settings.confirm_score_first:
-                need = 1
-        if sum(tr.chances) >= need:
-            tr.status = "confirmed"
-            self.counts["confirmed"] += 1
-            return True
-        return False
-
-    def _isolated(self, tr: Track) -> bool:
-        """Whether every other track is farther than ``isolation_m`` from ``tr`` and outside
-        the face gate of both uncertainties (a lost track's grown one covers more ground)."""
-        gap2 = self.settings.isolation_m ** 2
-        pos = tr.kf.x[:3]
-        for other in self._tracks:
-            if other is tr:
-                continue
-            d = other.kf.x[:3] - pos
-            if float(d @ d) <= gap2:
-                return False
-            d2 = _position_d2(other, tr)
-            if d2 is None or d2 <= self.gates.face:
-                return False
-        return True
-
-    def _reacquire(self, new: Track, stamp_s: float, hit: set[int]) -> Track | None:
-        """A newly confirmed track that agrees (Mahalanobis, 3 dof) with an older confirmed
-        or lost one not seen in this batch is that person found again: the old track takes
-        its state and keeps its id. Of several, the most likely (``_position_fit``'s cost),
-        not the nearest by d^2, which an old track's spread alone would win. Returns the old
-        track, if any (``new`` is then to go)."""
-        best, best_cost = None, math.inf
-        for old in self._tracks:
-            if old is new or old.id in hit or old.status == "tentative" or old.unseen_speaker:
-                continue
-            fit = _position_fit(old, new)
-            if fit is not None and fit[0] <= self.gates.face and fit[1] < best_cost:
-                best, best_cost = old, fit[1]
-        if best is None:
-            return None
-        best.kf.x, best.kf.P = new.kf.x.copy(), new.kf.P.copy()
-        best.chances, best.misses, best.hit_batch = new.chances, 0, new.hit_batch
-        best.last_seen_s = stamp_s
-        best.speaking_until_s = max(best.speaking_until_s, new.speaking_until_s)
-        if best.status == "lost":
-            self.counts["found_again"] += 1
-        best.status = "confirmed"
-        self.counts["reacquired"] += 1
-        return best
-
-    def _life_cycle(self, stamp_s: float, tracks: list[Track], hit: set[int],
-                    seen: np.ndarray) -> None:
-        """Hits and misses of the tracks that existed before this batch; ``seen`` says
-        which of them were predicted inside a view."""
-        s = self.settings
-        dead: set[int] = set()
-        done: set[int] = set()  # found again by a merge in this batch: no miss
-        batch = self.counts["face_batches"]
-        for tr, in_view in zip(tracks, seen.tolist()):
-            if tr.id in dead or tr.id in done:
-                continue
-            if tr.id in hit:
-                tr.hit_batch = batch
-                tr.chances.append(True)
-                tr.misses = 0
-                tr.last_seen_s = stamp_s
-                if tr.status == "lost":
-                    tr.status = "confirmed"
-                    self.counts["found_again"] += 1
-                if tr.status == "tentative" and self._promote(tr):
-                    found = self._reacquire(tr, stamp_s, hit)
-                    if found is not None:
-                        dead.add(tr.id)
-                        done.add(found.id)
-                        self.counts["deleted"] -= 1  # merged, not lost
-            elif in_view and tr.status != "lost":
-                tr.chances.append(False)
-                tr.misses += 1
-                if tr.status == "tentative":
-                    if tr.chances.count(False) > s.confirm_window - s.confirm_hits:
-                        face = self._face_on_cone(tr, stamp_s) if tr.unseen_speaker else None
-                        if face is not None:  # a face in view explains the voice
-                            self._merge_voice(tr, face)
-                            dead.add(tr.id)
-                            self.counts["deleted"] -= 1  # merged, not lost
-                        elif tr.unseen_speaker and not tr.flipped and tr.mic is not None:
-                            tr.reflect(*tr.mic)
-                            tr.flipped = True
-                            tr.chances.clear()
-                            tr.misses = 0
-                            self.counts["flipped"] += 1
-                        else:
-                            dead.add(tr.id)
-                elif tr.status == "confirmed" and tr.misses >= s.lost_misses:
-                    tr.status = "lost"  # not where we thought: somewhere about, for a while
-                    tr.widen(s.lost_spread_m)
-                    self.counts["lost"] += 1
-                if tr.misses >= s.delete_misses:
-                    dead.add(tr.id)
-            elif self._too_uncertain(tr.kf.P) or (
-                    tr.status == "lost" and stamp_s - tr.last_seen_s > s.lost_keep_s):
-                dead.add(tr.id)
-        if dead:
-            self._tracks = [tr for tr in self._tracks if tr.id not in dead]
-            self.counts["deleted"] += len(dead)
-
-    def _too_uncertain(self, p: np.ndarray) -> bool:
-        return float(np.linalg.eigvalsh(p[:3, :3])[-1]) > self.settings.delete_sigma_m**2
 
     # --- sound -------------------------------------------------------------------------
 
