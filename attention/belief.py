@@ -213,6 +213,13 @@ class Belief(LifeCycleSteps):
             updates = camera_updates(self._tracks, pairs, x_all, p_all, rows, rows_out,
                                      geometry)
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
+            if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
+                for (tr, m, _, _), xk, pk in zip(pairs, rows_out[2], rows_out[3]):
+                    tr.kf.x, tr.kf.P = xk, pk
+                    hit.add(tr.id)
+                    if m.mouth_activity is not None:
+                        tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
+                continue
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":

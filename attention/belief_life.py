@@ -111,7 +111,7 @@ class LifeCycleSteps(VoiceSteps):
         done: set[int] = set()  # found again by a merge in this batch: no miss
         batch = self.counts["face_batches"]
         for tr, in_view in zip(tracks, seen.tolist()):
-            if tr.id in dead or tr.id in done:
+            if (dead or done) and (tr.id in dead or tr.id in done):
                 continue
             if tr.id in hit:
                 tr.hit_batch = batch

@@ -197,12 +197,14 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     x1 = x0 + (k_gain @ y[..., None])[..., 0]
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
-    ok = healthy_all(x1, p1).tolist()
+    ok = healthy_all(x1, p1)
     xv, pv = list(x1), list(p1)
-    for k, xj, pj, good in zip(idx, xv, pv, ok):
+    if len(idx) == len(faces) and np.logical_and.reduce(ok):  # every pair, all healthy
+        if rows_out is not None:
+            rows_out.extend((x1, p1, xv, pv))
+        return list(zip(xv, pv))
+    for k, xj, pj, good in zip(idx, xv, pv, ok.tolist()):
         out[k] = (xj, pj) if good else None
-    if rows_out is not None and len(idx) == len(faces) and all(ok):
-        rows_out.extend((x1, p1, xv, pv))
     return out
 
 
