@@ -222,15 +222,15 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
         daz = z[None, :, 0] - pred[:, None, 0]
-        if not (np.maximum.reduce(np.abs(z[:, 0])) + np.maximum.reduce(np.abs(pred[:, 0]))
-                < math.pi):
-            daz = (daz + math.pi) % (2 * math.pi) - math.pi  # some may need wrapping
+        wrap = geometry.may_wrap(z[:, 0])
+        if wrap:
+            daz = (daz + math.pi) % (2 * math.pi) - math.pi
         ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
         if ii.size == 0:
             return out[0], out[1], out[2]
         s = (hph[ii] + r[jj]).reshape(-1, 9)
         y = z[jj] - pred[ii]
-        return _pair_distances(out, ii, jj, s, y)
+        return _pair_distances(out, ii, jj, s, y, wrap)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
@@ -256,12 +256,14 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
 
 
 def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarray,
-                    y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    y: np.ndarray, wrap: bool = True
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``face_gating``'s three values of the pairs (``ii``, ``jj``) with innovation
-    covariances ``s`` (K, 9) and innovations ``y`` (K, 3, angles not yet wrapped), written
-    into ``out`` (3, N, M)."""
+    covariances ``s`` (K, 9) and innovations ``y`` (K, 3; its angles wrapped here unless
+    ``wrap`` is False: none can need it), written into ``out`` (3, N, M)."""
     with np.errstate(all="ignore"):
-        y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
+        if wrap:
+            y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
         g = s[:, _COFACTORS].reshape(-1, 4, 6)
         c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12

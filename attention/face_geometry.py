@@ -11,6 +11,7 @@ in the last bit).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,11 +30,18 @@ class TrackGeometry:
     predicted: np.ndarray
     pht: np.ndarray
     hph: np.ndarray
+    azimuth_bound: float = math.pi  # at least the largest |predicted azimuth|
 
     def take(self, rows: list[int]) -> TrackGeometry:
         """The geometry of the tracks at ``rows`` (in that order)."""
         return TrackGeometry(self.origin_m, self.predicted[rows], self.pht[rows],
-                             self.hph[rows])
+                             self.hph[rows], self.azimuth_bound)
+
+    def may_wrap(self, azimuths: np.ndarray) -> bool:
+        """Whether a difference of these (faces') azimuths and the predicted ones can reach
+        pi, so it needs wrapping (elevations, within +-pi/2 each, never do)."""
+        return len(azimuths) > 0 and not (
+            np.maximum.reduce(np.abs(azimuths)) + self.azimuth_bound < math.pi)
 
 
 def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackGeometry:
@@ -44,7 +52,8 @@ def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackG
     _, rxy, rng = offset_jacobians(d, h)
     predicted = np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy), rng))
     pht = p @ h.transpose(0, 2, 1)
-    return TrackGeometry(origin_m, predicted, pht, h @ pht)
+    bound = float(np.maximum.reduce(np.abs(predicted[:, 0]))) if len(x) else 0.0
+    return TrackGeometry(origin_m, predicted, pht, h @ pht, bound)
 
 
 def shared_origin(rows: np.ndarray) -> np.ndarray | None:

@@ -93,9 +93,11 @@ _HEALTH = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14, 21, 28, 35])
 _VARIANCES = np.array([0, 4, 8, 9, 10, 11])
 
 
-# the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
-# (row-major as 9): a[i] a[j] - a[k] a[l] with (i, j, k, l) the columns of these rows
-_MINORS = np.array([[4, 3, 3], [8, 8, 7], [5, 5, 4], [7, 6, 6]]).ravel()
+# of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
+# a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
+# a[left] a[right], in pairs whose differences are those minors
+_LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
+_RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
 _DIAGONAL = np.array([0, 4, 8])
 
 
@@ -103,12 +105,12 @@ def conditioned_minors(a: np.ndarray) -> np.ndarray:
     """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
     the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
     floats; the diagonal is not checked here)."""
-    a00, a01, a10, a11, a22 = a[:, 0], a[:, 1], a[:, 3], a[:, 4], a[:, 8]
-    d01 = a00 * a11
-    g = a[:, _MINORS].reshape(-1, 4, 3)
-    t = a[:, :3] * (g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3])
-    return (((d01 - a01 * a10) / d01 > MIN_CORRELATION_DET)
-            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a22) > MIN_CORRELATION_DET))
+    products = (a[:, _LEFT] * a[:, _RIGHT]).reshape(-1, 4, 2)
+    minors = products[:, :, 0] - products[:, :, 1]  # leading 2x2, then the first row's
+    d01 = products[:, 0, 0]
+    t = a[:, :3] * minors[:, 1:]
+    return ((minors[:, 0] / d01 > MIN_CORRELATION_DET)
+            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8]) > MIN_CORRELATION_DET))
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
@@ -155,10 +157,11 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         lim = LINEAR_BEARING_RAD
         linear = ((np.abs((rows[:, 0] - hx_all[:, 0] + math.pi) % TWO_PI - math.pi) <= lim)
                   & (np.abs(rows[:, 1] - hx_all[:, 1]) <= lim))
-    else:  # the innovations first, wrapped once for the linear test and the update
+    else:  # the innovations first, wrapped (if they can need it) for the test and update
         hx_all = geometry.predicted
         y_all = rows[:, :3] - hx_all
-        y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
+        if geometry.may_wrap(rows[:, 0]):
+            y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
         linear = np.maximum.reduce(np.abs(y_all[:, :2]), axis=1) <= LINEAR_BEARING_RAD
     if np.logical_and.reduce(linear):
         idx: list[int] = list(range(len(faces)))

@@ -26,9 +26,17 @@ def noisy_faces(tracks: list, seed: int, off_every: int = 0) -> list:
     return faces
 
 
+def behind(tracks: list) -> None:
+    """Move the tracks behind the robot, about azimuth +-pi (the differences wrap)."""
+    for tr in tracks:
+        tr.kf.x = tr.kf.x * np.array([-1.0, 0.3, 1.0, 1.0, 1.0, 1.0])
+
+
 def test_updates_from_the_geometry_match_the_one_track_filter() -> None:
-    for seed in range(5):
+    for seed in range(6):
         tracks = crowd(25, 10 + seed)
+        if seed % 2:
+            behind(tracks)
         predict_all(tracks, 0.1, MODEL)
         faces = noisy_faces(tracks, seed, off_every=7)
         rows = face_arrays(faces)
@@ -50,9 +58,8 @@ def test_updates_from_the_geometry_match_the_one_track_filter() -> None:
 def test_gating_from_the_geometry_matches_the_per_pair_gating() -> None:
     for seed in range(6):
         tracks = crowd(30, 20 + seed)
-        if seed % 2:  # behind the robot, about azimuth +-pi: the differences wrap
-            for tr in tracks:
-                tr.kf.x = tr.kf.x * np.array([-1.0, 0.3, 1.0, 1.0, 1.0, 1.0])
+        if seed % 2:
+            behind(tracks)
         predict_all(tracks, 0.1, MODEL)
         faces = noisy_faces(tracks[::2], seed)  # half the tracks seen, the rest not
         rows = face_arrays(faces)
