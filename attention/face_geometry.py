@@ -12,19 +12,21 @@ in the last bit).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from attention.association import _COFACTORS, _DET_TERMS, offset_jacobians
+from attention.association import _COFACTORS, offset_jacobians
 
-_ADJUGATE = np.array([0, 3, 4, 3, 1, 5, 4, 5, 2])  # c00 c01 c02 / c01 c11 c12 / c02 c12 c22
+# the adjugate of a symmetric 3x3 matrix, row-major: c00 c01 c02 / c01 c11 c12 / c02 c12 c22
+# of association's cofactor terms (a product difference each)
+_ADJUGATE_TERMS = _COFACTORS.reshape(4, 6)[:, [0, 3, 4, 3, 1, 5, 4, 5, 2]].ravel()
 
 
-@dataclass(frozen=True)
-class TrackGeometry:
+class TrackGeometry(NamedTuple):
     """Per track (N of them) seen from ``origin_m``: ``predicted`` (N, 3) azimuth, elevation,
-    range; ``pht`` (N, 6, 3) P H'; ``hph`` (N, 3, 3) H P H' (H = ``track.face_jacobian``)."""
+    range; ``pht`` (N, 6, 3) P H'; ``hph`` (N, 3, 3) H P H' (H = ``track.face_jacobian``).
+    A named tuple: made once or twice per batch, a frozen dataclass' init costs more."""
 
     origin_m: np.ndarray
     predicted: np.ndarray
@@ -71,10 +73,9 @@ def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
     numpy calls, not a LAPACK call per matrix); None if any determinant is not positive
     and finite (``s`` is then no covariance: the caller takes another way)."""
     s9 = s.reshape(-1, 9)
-    g = s9[:, _COFACTORS].reshape(-1, 4, 6)
-    c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
-    det = np.add.reduce(s9[:, :3] * c[:, _DET_TERMS], axis=1)
-    with np.errstate(all="ignore"):
-        if not np.logical_and.reduce((det > 0.0) & np.isfinite(det)):
-            return None
-    return c[:, _ADJUGATE].reshape(-1, 3, 3) / det[:, None, None]
+    g = s9[:, _ADJUGATE_TERMS].reshape(-1, 4, 9)
+    adj = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # row-major; its first row c00, c01, c02
+    det = np.add.reduce(s9[:, :3] * adj[:, :3], axis=1)
+    if not np.logical_and.reduce((det > 0.0) & (det < math.inf)):  # (nan compares False)
+        return None
+    return adj.reshape(-1, 3, 3) / det[:, None, None]
