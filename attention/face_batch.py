@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import attrgetter
 
 import numpy as np
 
@@ -29,6 +30,8 @@ _HIGH = np.array([_BIG, _FOUR_PI, np.nextafter(0.5 * math.pi, 0.0), MAX_RANGE_M,
                   MAX_RANGE_M, MAX_RANGE_M, MAX_RANGE_M,
                   0.25, _BIG, _BIG, _BIG, 0.25, _BIG, _BIG, _BIG, _BIG])
 _UPPER, _LOWER = np.array([8, 9, 12]), np.array([10, 13, 14])  # a01 a02 a12, a10 a20 a21
+_FIELDS = attrgetter("stamp_s", "azimuth_rad", "elevation_rad", "range_m", "origin_m",
+                     "covariance")
 
 
 def valid_faces(faces: Sequence[FaceMeasurement]
@@ -36,14 +39,10 @@ def valid_faces(faces: Sequence[FaceMeasurement]
     """The faces that pass ``valid_face`` and their ``face_arrays``: the same tests, on one
     array of the batch (one numpy call per test, not a dozen Python ones per face). Faces
     whose fields are not all numbers are judged one by one."""
-    rows = []
-    try:
-        for m in faces:
-            ox, oy, oz = m.origin_m
-            (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = m.covariance
-            rows.append((m.stamp_s, m.azimuth_rad, m.elevation_rad, m.range_m, ox, oy, oz,
-                         a00, a01, a02, a10, a11, a12, a20, a21, a22))
-        a = np.array(rows)
+    try:  # (the unpacking checks the origin's and the covariance's shapes)
+        a = np.array([(st, az, el, rg, ox, oy, oz, a00, a01, a02, a10, a11, a12, a20, a21, a22)
+                      for st, az, el, rg, (ox, oy, oz),
+                      ((a00, a01, a02), (a10, a11, a12), (a20, a21, a22)) in map(_FIELDS, faces)])
     except (TypeError, ValueError, OverflowError):
         a = None
     if a is None or a.dtype != np.float64 or a.shape != (len(faces), 16):

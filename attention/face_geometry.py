@@ -52,7 +52,10 @@ def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackG
     d = x[:, :3] - origin_m
     h = np.zeros((len(x), 3, 6))
     _, rxy, rng = offset_jacobians(d, h)
-    predicted = np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy), rng))
+    predicted = np.empty((len(x), 3))
+    np.arctan2(d[:, 1], d[:, 0], out=predicted[:, 0])
+    np.arctan2(d[:, 2], rxy, out=predicted[:, 1])
+    predicted[:, 2] = rng
     pht = p @ h.transpose(0, 2, 1)
     bound = float(np.maximum.reduce(np.abs(predicted[:, 0]))) if len(x) else 0.0
     return TrackGeometry(origin_m, predicted, pht, h @ pht, bound)
