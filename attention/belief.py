@@ -214,9 +214,10 @@ class Belief(LifeCycleSteps):
                                      geometry)
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
-                for (tr, m, _, _), xk, pk in zip(pairs, rows_out[2], rows_out[3]):
+                for tr, xk, pk in zip(self._tracks, rows_out[2], rows_out[3]):  # (in order)
                     tr.kf.x, tr.kf.P = xk, pk
                     hit.add(tr.id)
+                for tr, m, _, _ in pairs:
                     if m.mouth_activity is not None:
                         tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
                 continue

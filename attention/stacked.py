@@ -235,8 +235,9 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
     ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
-    ``face_updates``, when the pairs update every track, in order; ``geometry`` the tracks'
-    ``face_geometry.track_geometry``, in order, if the faces share an origin."""
+    ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
+    the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
+    if the faces share an origin."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
@@ -246,6 +247,10 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     else:
         row = {id(tr): i for i, tr in enumerate(tracks)}
         at = [row[id(pairs[k][0])] for k in full]
+        if len(at) == len(tracks) and sorted(at) == list(range(len(tracks))):
+            # every track, in another order: its pairs taken in the tracks' order instead
+            full = [full[i] for i in sorted(range(len(full)), key=at.__getitem__)]
+            at = None
     if at is not None:
         x_all, p_all, rows_out = x_all[at], p_all[at], None
         geometry = None if geometry is None else geometry.take(at)

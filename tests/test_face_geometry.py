@@ -8,9 +8,11 @@ import math
 import numpy as np
 
 from attention.association import RANGE_GATE_INFLATION, face_arrays, face_gating
+from attention.belief import Belief
 from attention.face_geometry import shared_origin, symmetric_inverse, track_geometry
 from attention.stacked import face_updates, predict_all
 from attention.track import face_hx, face_jacobian, face_residual
+from tests.test_belief import DT, SETTINGS, face, wide
 from tests.test_belief_stacked import MODEL, ORIGIN, copies, crowd, face_at, stacked
 
 
@@ -118,3 +120,22 @@ def test_gating_distances_are_the_one_pair_quadratic_forms() -> None:
             assert math.isclose(cost[i, j], want + math.log(np.linalg.det(s)), rel_tol=1e-9)
             bearing = float(y[:2] @ np.linalg.solve(s[:2, :2], y[:2]))
             assert math.isclose(d2_bearing[i, j], bearing, rel_tol=1e-9)
+
+
+def test_a_batch_in_any_order_updates_every_track_alike() -> None:
+    rng = np.random.default_rng(8)
+    people = [np.array([2.0 + 0.3 * k, 0.4 * (k - 3), 1.6]) for k in range(7)]
+    ordered, shuffled = Belief(SETTINGS), Belief(SETTINGS)
+    for k in range(40):
+        t = k * DT
+        v = wide(t)
+        faces = [face(p + np.array([0.0, 0.01 * k, 0.0]), v.origin_m, t,
+                      noise=tuple(rng.normal(0.0, (0.002, 0.002, 0.05))))
+                 for p in people]
+        ordered.update_faces(t, faces, [v])
+        shuffled.update_faces(t, [faces[j] for j in rng.permutation(len(faces))], [v])
+    a, b = ordered.persons(t), shuffled.persons(t)
+    assert len(a) == len(b) == len(people) and all(p.status == "confirmed" for p in a)
+    by_place = sorted(b, key=lambda p: p.position_m[1])
+    for p, q in zip(sorted(a, key=lambda p: p.position_m[1]), by_place):
+        assert p.position_m == q.position_m and p.covariance == q.covariance
