@@ -13,12 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from attention.track import Track, cone_hx, well_conditioned
+
+if TYPE_CHECKING:
+    from attention.face_geometry import TrackGeometry
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
 FORBIDDEN = 1e9
@@ -190,10 +194,15 @@ _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
 _PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
 _DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
+_D2_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # y' adj(S) y = these . (q * c)
+# the bearing's y' adj(S_2x2) y = y0^2 S11 - 2 y0 y1 S01 + y1^2 S00: products q, S, weights
+_BEARING_Q, _BEARING_S = np.array([0, 3, 1]), np.array([4, 1, 0])
+_BEARING_WEIGHTS = np.array([1.0, -2.0, 1.0])
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
-                z: np.ndarray, r: np.ndarray, max_gate: float = math.inf
+                z: np.ndarray, r: np.ndarray, max_gate: float = math.inf,
+                geometry: TrackGeometry | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mahalanobis d^2, cost d^2 + ln det S and the bearing-only d^2 (azimuth and elevation,
     2 dof) of every track-face pair.
@@ -203,9 +212,25 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     faces. Returns three (N, M) arrays, ``inf`` where not computed or not finite. Pairs
     whose azimuths alone put them beyond ``max_gate`` are not computed: with many people
     most pairs are far apart, so the cost grows with the pairs that could gate.
+    ``geometry``: the tracks' ``face_geometry.track_geometry`` from the one origin every
+    face shares, if the caller has it: then the pre-gate and S are made per track, not per
+    pair (the same quantities; rounding can differ in the last bit).
     """
     n, m = len(positions_m), len(z)
     out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
+    if geometry is not None:
+        # (the tracks' states and the faces are finite here: no errstate needed)
+        pred, hph = geometry.predicted, geometry.hph
+        daz = z[None, :, 0] - pred[:, None, 0]
+        wrap = geometry.may_wrap(z[:, 0])
+        if wrap:
+            daz = (daz + math.pi) % (2 * math.pi) - math.pi
+        ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
+        if ii.size == 0:
+            return out[0], out[1], out[2]
+        s = (hph[ii] + r[jj]).reshape(-1, 9)
+        y = z[jj] - pred[ii]
+        return _pair_distances(out, ii, jj, s, y, wrap)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
@@ -227,24 +252,33 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
         s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
-        y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
+    return _pair_distances(out, ii, jj, s, y)
+
+
+def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarray,
+                    y: np.ndarray, wrap: bool = True
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``face_gating``'s three values of the pairs (``ii``, ``jj``) with innovation
+    covariances ``s`` (K, 9) and innovations ``y`` (K, 3; its angles wrapped here unless
+    ``wrap`` is False: none can need it), written into ``out`` (3, N, M)."""
+    with np.errstate(all="ignore"):
+        if wrap:
+            y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
         g = s[:, _COFACTORS].reshape(-1, 4, 6)
         c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
         det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
         yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
-        t = q * c
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        d2 = np.divide(np.add.reduce(t[:, :3], axis=1) + 2.0 * np.add.reduce(t[:, 3:], axis=1),
-                       det, out=vals[0])
-        d2_bearing = np.divide(q[:, 0] * s[:, 4] - 2.0 * q[:, 3] * s[:, 1] + q[:, 1] * s[:, 0],
+        d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
+        d2_bearing = np.divide((q[:, _BEARING_Q] * s[:, _BEARING_S]) @ _BEARING_WEIGHTS,
                                c[:, 2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
         ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
-    if ok.all():
+    if np.logical_and.reduce(ok):
         out[:, ii, jj] = vals
     else:
         out[:, ii[ok], jj[ok]] = vals[:, ok]
@@ -256,9 +290,10 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     if d2.size == 0:
         return []
     ok = d2 <= gate
-    if not ok.any():
+    if not np.logical_or.reduce(ok, axis=None):
         return []
-    if ok.sum(axis=0).max() <= 1 and ok.sum(axis=1).max() <= 1:
+    per_face, per_track = np.add.reduce(ok, axis=0), np.add.reduce(ok, axis=1)
+    if np.maximum.reduce(per_face) <= 1 and np.maximum.reduce(per_track) <= 1:
         # no track or face in two gated pairs: the optimal assignment takes them all (any
         # other has a forbidden pair more), in row order as linear_sum_assignment gives
         rows, cols = np.nonzero(ok)
@@ -290,7 +325,8 @@ Pairing = tuple[Track | None, FaceMeasurement, str, np.ndarray]
 def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates: Gates,
                     batch: int, positions: np.ndarray | None = None,
                     position_covs: np.ndarray | None = None,
-                    rows: np.ndarray | None = None) -> list[Pairing]:
+                    rows: np.ndarray | None = None,
+                    geometry: TrackGeometry | None = None) -> list[Pairing]:
     """The faces of one camera paired with tracks, each with how it is to be used: 'full'
     (bearing and range), 'bearing' (its bearing gates with a track seen in this or the last
     batch that has no other face of this camera, its range does not: one camera cannot see
@@ -298,17 +334,21 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     the bearing of such a track that has its face: dropped) or 'new' (start a track); and
     the face's covariance as an array. ``batch`` is the number of this face batch;
     ``positions`` (N, 3) and ``position_covs`` (N, 3, 3) the tracks' positions and their
-    covariances stacked, and ``rows`` the faces' ``face_arrays``, if the caller has them."""
+    covariances stacked, ``rows`` the faces' ``face_arrays`` and ``geometry`` the tracks'
+    ``face_geometry.track_geometry`` from the faces' shared origin, if the caller has them."""
     if rows is None:
         rows = face_arrays(faces)
     r = rows[:, 6:].reshape(-1, 3, 3)
     cov = np.array([tr.kf.P[:3, :3] for tr in all_tracks]).reshape(-1, 3, 3) \
         if position_covs is None else position_covs
     # the trace (>= the largest eigenvalue), summed in np.trace's order
-    spread = (cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]).tolist()
+    spread = cov[:, 0, 0] + cov[:, 1, 1] + cov[:, 2, 2]
     limit = REACQUIRE_SIGMA_M**2
-    direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread))
-              if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
+    if len(spread) and np.maximum.reduce(spread) <= limit:  # all certain enough (no nan)
+        direct = list(range(len(all_tracks)))
+    else:
+        direct = [k for k, (tr, sp) in enumerate(zip(all_tracks, spread.tolist()))
+                  if sp <= limit or tr.status == "tentative" or tr.unseen_speaker]
     if not direct:
         return [(None, m, "new", r[j]) for j, m in enumerate(faces)]
     if positions is None:
@@ -318,11 +358,14 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     else:
         tracks = [all_tracks[k] for k in direct]
         positions, cov = positions[direct], cov[direct]
+        geometry = None if geometry is None else geometry.take(direct)
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
     d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
-                                       max(gates.face, gates.exclusion))
+                                       max(gates.face, gates.exclusion), geometry)
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
+    if len(pairs) == len(faces):  # every face assigned (the usual case)
+        return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []

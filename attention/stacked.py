@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from attention.association import Pairing, face_arrays, offset_jacobians
+from attention.face_geometry import TrackGeometry, symmetric_inverse
 from attention.track import (
     COAST_AFTER_S,
     LINEAR_BEARING_RAD,
@@ -45,11 +46,16 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
         tracks[0].predict_to(t_s, model)
         return None
     groups: dict[tuple[float, bool], list[Track]] = {}
-    for tr in tracks:
-        dt = t_s - tr.t_s
-        if dt > 0.0:
-            # Track.coasting, inline
-            groups.setdefault((dt, t_s - tr.last_seen_s > COAST_AFTER_S), []).append(tr)
+    times = [tr.t_s for tr in tracks]
+    coasting = [t_s - tr.last_seen_s > COAST_AFTER_S for tr in tracks]  # Track.coasting
+    if times and times.count(times[0]) == len(times) \
+            and coasting.count(coasting[0]) == len(coasting):  # the usual case: one group
+        if t_s - times[0] > 0.0:
+            groups[t_s - times[0], coasting[0]] = list(tracks)
+    else:
+        for tr, t0, coast in zip(tracks, times, coasting):
+            if t_s - t0 > 0.0:
+                groups.setdefault((t_s - t0, coast), []).append(tr)
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
@@ -61,7 +67,7 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
         p = f @ ps @ f.T + q
-        for tr, xi, pi in zip(group, x, p):
+        for tr, xi, pi in zip(group, list(x), list(p)):
             tr.kf.x, tr.kf.P = xi, pi
             tr.t_s = t_s
     if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
@@ -73,29 +79,38 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     """``track.healthy`` for stacked states (N, 6) and covariances (N, 6, 6): all finite, a
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
+    p36 = p.reshape(-1, 36)
+    a = p36[:, _HEALTH]  # the position block row by row, then the velocity variances
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
-        return (np.isfinite(p.reshape(-1, 36).sum(axis=1) + x.sum(axis=1))
-                & (np.diagonal(p, axis1=1, axis2=2).min(axis=1) > 0.0)
-                & conditioned_minors(p[:, :3, :3].reshape(-1, 9)))
+        return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
+                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0) & conditioned_minors(a))
 
 
-# the 2x2 minors a11 a22 - a12 a21, a10 a22 - a12 a20, a10 a21 - a11 a20 of a 3x3 matrix
-# (row-major as 9): a[i] a[j] - a[k] a[l] with (i, j, k, l) the columns of these rows
-_MINORS = np.array([[4, 3, 3], [8, 8, 7], [5, 5, 4], [7, 6, 6]]).ravel()
+# of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
+# six variances among those
+_HEALTH = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14, 21, 28, 35])
+_VARIANCES = np.array([0, 4, 8, 9, 10, 11])
+
+
+# of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
+# a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
+# a[left] a[right], in pairs whose differences are those minors
+_LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
+_RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
 _DIAGONAL = np.array([0, 4, 8])
 
 
 def conditioned_minors(a: np.ndarray) -> np.ndarray:
-    """The leading minors of the correlation matrices of (K, 9) matrices (row-major) exceed
-    ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
-    checked here)."""
-    a00, a01, a10, a11, a22 = a[:, 0], a[:, 1], a[:, 3], a[:, 4], a[:, 8]
-    d01 = a00 * a11
-    g = a[:, _MINORS].reshape(-1, 4, 3)
-    t = a[:, :3] * (g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3])
-    return (((d01 - a01 * a10) / d01 > MIN_CORRELATION_DET)
-            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a22) > MIN_CORRELATION_DET))
+    """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
+    the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
+    floats; the diagonal is not checked here)."""
+    products = (a[:, _LEFT] * a[:, _RIGHT]).reshape(-1, 4, 2)
+    minors = products[:, :, 0] - products[:, :, 1]  # leading 2x2, then the first row's
+    d01 = products[:, 0, 0]
+    t = a[:, :3] * minors[:, 1:]
+    return ((minors[:, 0] / d01 > MIN_CORRELATION_DET)
+            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8]) > MIN_CORRELATION_DET))
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
@@ -110,7 +125,8 @@ FaceUpdate = tuple[np.ndarray, np.ndarray] | None  # the new (x, P), or None: re
 
 def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
                  covs: Sequence[np.ndarray], rows: np.ndarray | None = None,
-                 rows_out: list | None = None) -> list[FaceUpdate | str]:
+                 rows_out: list | None = None, geometry: TrackGeometry | None = None
+                 ) -> list[FaceUpdate | str]:
     """The EKF updates of the tracks whose states (K, 6) and covariances (K, 6, 6) are
     stacked in ``x`` and ``p``, row k with ``faces[k]`` (covariance ``covs[k]``), all at
     once; each track at most once. Per pair: the new (x, P) as ``Track.update_face`` would
@@ -119,31 +135,44 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     ``Track.update_face``, which iterates). ``rows``: the faces' ``face_arrays``, if the
     caller has them (then ``covs`` is not read). When every pair is updated here,
     ``rows_out`` (if given) gets the new states and covariances stacked and the views
-    returned for them (``predict_all``'s ``rows``). Nothing is changed."""
+    returned for them (``predict_all``'s ``rows``). ``geometry``: the tracks'
+    ``face_geometry.track_geometry`` from the faces' shared origin, if the caller has it
+    (then h(x), P H' and H P H' are taken from it: numpy's angles, not ``math``'s, so the
+    floats can differ from the one-track update's in the last bit). Nothing is changed."""
     out: list[FaceUpdate | str] = ["iterate"] * len(faces)
     if rows is None:
         rows = face_arrays(faces)
         covs_given = True
     else:
         covs_given = False
-    # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
-    # (numpy's round differently in the last bit), the rest the same floats in numpy
-    d = x[:, :3] - rows[:, 3:6]
-    dx, dy, dz = d.T.tolist()
-    rxy = list(map(math.hypot, dx, dy))
-    hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
-    hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
-    lim = LINEAR_BEARING_RAD
-    linear = ((np.abs((rows[:, 0] - hx[0] + math.pi) % TWO_PI - math.pi) <= lim)
-              & (np.abs(rows[:, 1] - hx[1]) <= lim))
-    if linear.all():
+    if geometry is None:
+        # face_hx_floats of every pair: its angles by math's atan2 and hypot over the lists
+        # (numpy's round differently in the last bit), the rest the same floats in numpy
+        d = x[:, :3] - rows[:, 3:6]
+        dx, dy, dz = d.T.tolist()
+        rxy = list(map(math.hypot, dx, dy))
+        hx = np.array((list(map(math.atan2, dy, dx)), list(map(math.atan2, dz, rxy)), rxy))
+        hx[2] = np.sqrt(hx[2] * hx[2] + d[:, 2] * d[:, 2])
+        hx_all, y_all = hx.T, None
+        lim = LINEAR_BEARING_RAD
+        linear = ((np.abs((rows[:, 0] - hx_all[:, 0] + math.pi) % TWO_PI - math.pi) <= lim)
+                  & (np.abs(rows[:, 1] - hx_all[:, 1]) <= lim))
+    else:  # the innovations first, wrapped (if they can need it) for the test and update
+        hx_all = geometry.predicted
+        y_all = rows[:, :3] - hx_all
+        if geometry.may_wrap(rows[:, 0]):
+            y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
+        linear = np.maximum.reduce(np.abs(y_all[:, :2]), axis=1) <= LINEAR_BEARING_RAD
+    if np.logical_and.reduce(linear):
         idx: list[int] = list(range(len(faces)))
-        x0, p0, sel, pred = x, p, rows.copy(), hx.T  # a copy: R is rescaled below
+        x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
     else:
         idx = np.flatnonzero(linear).tolist()
         if not idx:
             return out
-        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx.T[idx]
+        x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx_all[idx]
+        if geometry is not None:
+            geometry, y_all = geometry.take(idx), y_all[idx]
     r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
         else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
@@ -151,25 +180,34 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
     r[:, 2, :] *= scale
     r[:, :, 2] *= scale
-    h = _face_jacobians(x0, origin)
-    pht = p0 @ h.transpose(0, 2, 1)
-    s = h @ pht + r
-    try:
-        si = np.linalg.inv(s)
-    except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
-        return out
+    if geometry is None:
+        h = _face_jacobians(x0, origin)
+        pht = p0 @ h.transpose(0, 2, 1)
+        s = h @ pht + r
+        try:
+            si = np.linalg.inv(s)
+        except np.linalg.LinAlgError:  # one singular S: take the pairs one by one
+            return out
+        y = z - pred
+        y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
+    else:
+        pht, y = geometry.pht, y_all
+        assert y is not None
+        si = symmetric_inverse(geometry.hph + r)
+        if si is None:  # one singular S: take the pairs one by one
+            return out
     k_gain = pht @ si
-    y = z - pred
-    y[:, :2] = (y[:, :2] + math.pi) % TWO_PI - math.pi
     x1 = x0 + (k_gain @ y[..., None])[..., 0]
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
-    ok = healthy_all(x1, p1).tolist()
+    ok = healthy_all(x1, p1)
     xv, pv = list(x1), list(p1)
-    for k, xj, pj, good in zip(idx, xv, pv, ok):
+    if len(idx) == len(faces) and np.logical_and.reduce(ok):  # every pair, all healthy
+        if rows_out is not None:
+            rows_out.extend((x1, p1, xv, pv))
+        return list(zip(xv, pv))
+    for k, xj, pj, good in zip(idx, xv, pv, ok.tolist()):
         out[k] = (xj, pj) if good else None
-    if rows_out is not None and len(idx) == len(faces) and all(ok):
-        rows_out.extend((x1, p1, xv, pv))
     return out
 
 
@@ -191,25 +229,37 @@ def stack(tracks: Sequence[Track]) -> tuple[np.ndarray, np.ndarray]:
 
 def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.ndarray,
                    p_all: np.ndarray, rows: np.ndarray | None = None,
-                   rows_out: list | None = None) -> dict[int, FaceUpdate | str]:
+                   rows_out: list | None = None, geometry: TrackGeometry | None = None
+                   ) -> dict[int, FaceUpdate | str]:
     """``face_updates`` of one camera's pairs (``association.associate_faces``) that give a
     face's bearing and range to a seen track, by pair index; ``x_all`` and ``p_all`` are the
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
     ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
-    ``face_updates``, when the pairs update every track, in order."""
+    ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
+    the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
+    if the faces share an origin."""
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
         return {}  # the track's own update: the same floats, sooner for one
-    row = {id(tr): i for i, tr in enumerate(tracks)}
-    at = [row[id(pairs[k][0])] for k in full]
-    if at != list(range(len(tracks))):  # else every track in order: no copies
+    if len(full) == len(tracks) and all(pairs[k][0] is tr for k, tr in zip(full, tracks)):
+        at = None  # every track in order: no copies
+    else:
+        row = {id(tr): i for i, tr in enumerate(tracks)}
+        at = [row[id(pairs[k][0])] for k in full]
+        if len(at) == len(tracks) and sorted(at) == list(range(len(tracks))):
+            # every track, in another order: its pairs taken in the tracks' order instead
+            full = [full[i] for i in sorted(range(len(full)), key=at.__getitem__)]
+            at = None
+    if at is not None:
         x_all, p_all, rows_out = x_all[at], p_all[at], None
+        geometry = None if geometry is None else geometry.take(at)
     faces = [pairs[k][1] for k in full]
     if rows is None:
-        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out)
+        done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out,
+                            geometry)
     else:
-        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out)
+        done = face_updates(x_all, p_all, faces, (), rows[full], rows_out, geometry)
     return dict(zip(full, done))
 
 
