@@ -29,6 +29,23 @@ from perception.faces import Detection
 from perception.joint_history import JointHistory
 
 Result = tuple[list[Detection], list[float | None]]  # a frame's faces and their mouth scores
+# audio blocks sent to the audio worker in one message: a 20 ms block's own sending and waking
+# cost about as much as its analysis, and 8 blocks (0.16 s of log) are well within lookahead
+AUDIO_BATCH = 8
+
+
+class _Batched(Future):
+    """The result of one audio block of a batch; asking for it sends the batch if it has not
+    gone yet (the log ends, or the caller waits on it), so that no result waits forever."""
+
+    def __init__(self, flush: Any) -> None:
+        super().__init__()
+        self._flush = flush
+
+    def result(self, timeout: float | None = None) -> Any:
+        if not self.done():
+            self._flush()
+        return super().result(timeout)
 
 
 class Motion:
@@ -139,6 +156,8 @@ class DetectorProcesses:
         ctx = mp.get_context("spawn")  # no fork of a process with threads running
         self._workers: list[_Worker] = []
         self._by_camera: dict[str, _Worker] = {}
+        self._blocks: list[tuple[np.ndarray, _Batched]] = []  # audio not sent yet
+        self._blocks_lock = threading.Lock()
         try:
             for group in groups:
                 worker = _Worker(ctx, cfg, group)
@@ -167,8 +186,36 @@ class DetectorProcesses:
         return self._by_camera[camera].submit((camera, stamp_s, "image", image, motion))
 
     def audio(self, samples: np.ndarray) -> Future[tuple[Any, Any]]:
-        """The next audio block's voice activity and direction (``Pipeline.audio``)."""
-        return self._workers[-1].submit(samples)
+        """The next audio block's voice activity and direction (``Pipeline.audio``), sent
+        with the next blocks, AUDIO_BATCH at a time."""
+        fut = _Batched(self._send_blocks)
+        with self._blocks_lock:
+            self._blocks.append((samples, fut))
+            full = len(self._blocks) >= AUDIO_BATCH
+        if full:
+            self._send_blocks()
+        return fut
+
+    def _send_blocks(self) -> None:
+        """The audio blocks held so far to the audio worker, as one job (a list); its answer
+        (a list, one per block) is handed to their futures."""
+        with self._blocks_lock:
+            blocks, self._blocks = self._blocks, []
+            if not blocks:
+                return
+            whole = self._workers[-1].submit([samples for samples, _ in blocks])
+        futures = [fut for _, fut in blocks]
+
+        def hand_out(done: Future) -> None:
+            exc = done.exception()
+            for k, fut in enumerate(futures):
+                if fut.set_running_or_notify_cancel():
+                    if exc is None:
+                        fut.set_result(done.result()[k])
+                    else:
+                        fut.set_exception(exc)
+
+        whole.add_done_callback(hand_out)
 
     def close(self) -> None:
         for worker in self._workers:

@@ -75,7 +75,8 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
 
 
 def _hear(conn: Any, cfg: RobotConfig) -> None:
-    """The audio worker: each block's (VadResult, DoaEstimate), as the pipeline finds them."""
+    """The audio worker: for each job (a list of blocks) the blocks' (VadResult,
+    DoaEstimate), as the pipeline finds them block after block."""
     try:
         vad, doa = audio_analysers(cfg)
     except BaseException as exc:
@@ -84,8 +85,11 @@ def _hear(conn: Any, cfg: RobotConfig) -> None:
     conn.send(("ready", None))
     while (job := _job(conn)) is not None:
         try:
-            result = vad.step(job)
-            conn.send(("ok", (result, doa.step(job, voiced=result.voiced))))
+            out = []
+            for samples in job:
+                result = vad.step(samples)
+                out.append((result, doa.step(samples, voiced=result.voiced)))
+            conn.send(("ok", out))
         except BaseException as exc:
             conn.send(("error", _picklable(exc)))
             return
