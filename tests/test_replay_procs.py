@@ -68,3 +68,30 @@ def test_a_worker_that_cannot_load_its_model_is_reported(tmp_path: Path) -> None
     cfg = replace(cfg, faces=replace(cfg.faces, model_path=str(tmp_path / "none.onnx")))
     with pytest.raises(DetectorError, match="none.onnx"):
         DetectorProcesses(cfg, 2)
+
+
+def test_audio_blocks_sent_in_batches_answer_as_block_by_block() -> None:
+    """Blocks go to the audio worker AUDIO_BATCH at a time; each future gives its own block's
+    result, and one of a batch not yet full sends the batch when asked for."""
+    import numpy as np
+
+    from app.runtime.detect_procs import AUDIO_BATCH, DetectorProcesses
+    from app.runtime.proc_worker import audio_analysers
+    from config import load_config
+
+    cfg = load_config()
+    rng = np.random.default_rng(0)
+    t = np.arange(320) / cfg.microphones.sample_rate_hz
+    tone = 0.2 * np.sin(2 * np.pi * 180.0 * t)
+    blocks = [np.stack([tone + rng.normal(0, 0.01, 320), np.roll(tone, 3)], axis=1)
+              .astype(np.float32) for _ in range(2 * AUDIO_BATCH + 3)]
+    vad, doa = audio_analysers(cfg)
+    expected = []
+    for b in blocks:
+        v = vad.step(b)
+        expected.append((v, doa.step(b, voiced=v.voiced)))
+    with DetectorProcesses(cfg, 1) as procs:
+        futures = [procs.audio(b) for b in blocks]
+        assert not futures[-1].done()  # the last 3 wait for a full batch ...
+        got = [f.result(timeout=60) for f in reversed(futures)][::-1]  # ... or to be asked
+    assert repr(got) == repr(expected)
