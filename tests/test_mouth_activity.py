@@ -215,3 +215,20 @@ def test_the_bundled_photo_world_has_talking_photo_faces() -> None:
     spec = load_world(str(path))
     assert [p.face for p in spec.people] == ["astronaut", "camera", "drawn"]
     assert all(p.speaking for p in spec.people)
+
+
+def test_patch_change_is_the_best_shift_mean_difference_to_the_bit() -> None:
+    """All shifts at once give what the mean absolute difference at each shift, one by one,
+    gives: the same float, for patches of many sizes and reaches."""
+    from perception.mouth_activity import patch_change
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        h, w = (int(v) for v in rng.integers(6, 40, 2))
+        r = int(rng.integers(1, 3))
+        a = rng.normal(0, rng.uniform(0.1, 3), (h, w)).astype(np.float32)
+        b = (a + rng.normal(0, 0.3, (h, w))).astype(np.float32)
+        core = b[r:h - r, r:w - r]
+        one_by_one = min(float(np.mean(np.abs(a[r + dy:h - r + dy, r + dx:w - r + dx] - core)))
+                         for dy in range(-r, r + 1) for dx in range(-r, r + 1))
+        assert patch_change(a, b, r) == one_by_one
