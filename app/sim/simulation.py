@@ -40,9 +40,11 @@ from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
 from perception.detector_pool import single_threaded_opencv
-from perception.faces import make_detector
+from perception.face_measurement import rotation_homography
+from perception.faces import Detection, make_detector
 from perception.measurements import FrameResult
 from perception.microphone import AudioBlock
+from perception.mouth_activity import MouthTracker
 from perception.region_detection import Region, RegionDetector
 from perception.sound_bearing import microphone_frame
 
@@ -151,6 +153,10 @@ class Simulation:
         # (tracking by detection, around the last faces and where the belief expects
         # faces), the two cameras side by side
         self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
+        # ... and following their mouths there, as the pipeline's camera would (the same
+        # frames, faces and camera rotations in the same order: the same scores)
+        self._mouths = {c.name: MouthTracker() for c in cfg.cameras}
+        self._rotations: dict[str, np.ndarray] = {}  # each camera's at its last frame
         self.hinted = True  # False: around the last faces only, at the configured cadence
         self._face_m = cfg.faces.face_width_m
         self._audio_t = 0.0
@@ -206,10 +212,26 @@ class Simulation:
         self.log.gaze_error.append((math.hypot(err.yaw_rad, err.pitch_rad),
                                     speed >= WALKING_M_S))
 
+    def _motion(self, cam, t: float) -> np.ndarray | None:
+        """The homography of ``cam``'s rotation since its last frame (None at its first), from
+        the pipeline's joint history at ``t``, as ``FacePerception.measurements`` finds it."""
+        rotation = camera_pose(self.cfg.kinematics, cam, self.pipeline.history.at(t)).rotation
+        before = self._rotations.get(cam.name)
+        self._rotations[cam.name] = rotation
+        return None if before is None else rotation_homography(self.models[cam.name], before,
+                                                               rotation)
+
+    def _detect(self, camera: str, t: float, image: np.ndarray, hints: list[Region],
+                motion: np.ndarray | None) -> tuple[list[Detection], list[float | None]]:
+        """On ``camera``'s thread: the faces in its frame at ``t`` and their mouth scores."""
+        dets = self.detectors[camera][1].detect(image, hints)
+        return dets, self._mouths[camera].update(t, image, dets, motion)
+
     def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
         """Render both cameras from the eyes' pose now and have each camera's thread find the
-        faces (the second camera renders while the first one's are sought, both while this
-        thread hears the audio). Returns the frames and the threads' futures."""
+        faces and follow their mouths (the second camera renders while the first one's are
+        sought, both while this thread hears the audio). Returns the frames and the threads'
+        futures."""
         frames = []
         found = []
         index = self.pipeline.counts.frames
@@ -219,10 +241,11 @@ class Simulation:
             pose = camera_pose(self.cfg.kinematics, cam, angles)
             # drawn here: on the detection threads the drawing cost more than it saved
             image = render(model, pose, people, self.rng)
-            executor, detector = self.detectors[cam.name]
+            executor = self.detectors[cam.name][0]
             hints = _hints(model, pose, expected, self._face_m)
             frames.append(Frame(cam.name, t, index, image))
-            found.append(executor.submit(detector.detect, image, hints))
+            found.append(executor.submit(self._detect, cam.name, t, image, hints,
+                                         self._motion(cam, t)))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
@@ -232,7 +255,8 @@ class Simulation:
     def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
         """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
         the log), in the cycle they were taken."""
-        results = self.agent.frames(t, frames, [f.result() for f in found])
+        dets, scores = zip(*(f.result() for f in found))
+        results = self.agent.frames(t, frames, list(dets), list(scores))
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
