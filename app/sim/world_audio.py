@@ -59,13 +59,38 @@ def _padded(signal: np.ndarray) -> np.ndarray:
 def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """A signal read at fractional sample positions ``pos`` (zero outside it), given as
     ``_padded(signal)``: taps outside the signal are clipped onto its zero padding."""
-    base = np.floor(pos).astype(np.int64)
+    base = np.floor(pos)
     f = pos - base
-    # taps at base-1, base, base+1, base+2 (signal index i is padded index i + 2)
-    out = -f * (f - 1.0) * (f - 2.0) / 6.0 * padded.take(base + 1, mode="clip")
-    out += (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0 * padded.take(base + 2, mode="clip")
-    out += -(f + 1.0) * f * (f - 2.0) / 2.0 * padded.take(base + 3, mode="clip")
-    out += (f + 1.0) * f * (f - 1.0) / 6.0 * padded.take(base + 4, mode="clip")
+    idx = base.astype(np.int64)  # taps at idx-1 .. idx+2 are padded indices idx+1 .. idx+4
+    fm1, fm2, fp1 = f - 1.0, f - 2.0, f + 1.0
+    tap = np.empty(pos.shape, dtype=padded.dtype)
+    # the weights' products in the order -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2,
+    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes)
+    out = np.negative(f)
+    out *= fm1
+    out *= fm2
+    out /= 6.0
+    idx += 1
+    out *= padded.take(idx, mode="clip", out=tap)
+    term = fp1 * fm1
+    term *= fm2
+    term /= 2.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
+    np.negative(fp1, out=term)
+    term *= f
+    term *= fm2
+    term /= 2.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
+    np.multiply(fp1, f, out=term)
+    term *= fm1
+    term /= 6.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
     return out
 
 
@@ -73,7 +98,12 @@ def _gate(spec: PersonSpec, t_s: np.ndarray) -> np.ndarray:
     """The speaking envelope at times ``t_s``: 1 inside an interval, linear fades of FADE_S
     just inside its edges, 0 outside."""
     g = np.zeros(t_s.size)
+    if t_s.size == 0:
+        return g
+    first, last = float(t_s.min()), float(t_s.max())
     for start, end in spec.speaking:
+        if last <= start or first >= end:  # wholly outside: 0 here, g kept as it is
+            continue
         fade = min(FADE_S, 0.5 * (end - start))
         inside = np.clip((t_s - start) / fade, 0.0, 1.0) * np.clip((end - t_s) / fade, 0.0, 1.0)
         np.maximum(g, inside, out=g)

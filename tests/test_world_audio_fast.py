@@ -1,0 +1,46 @@
+"""The world audio's faster arithmetic gives the very bits of the plain formulas: the
+in-place cubic Lagrange read and the gate that skips the intervals far from its times."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.sim.world import PersonSpec
+from app.sim.world_audio import FADE_S, _gate, _lagrange4, _padded
+
+
+def _plain_lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """The read as first written: four weight products and four taps, one after another."""
+    base = np.floor(pos).astype(np.int64)
+    f = pos - base
+    out = -f * (f - 1.0) * (f - 2.0) / 6.0 * padded.take(base + 1, mode="clip")
+    out += (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0 * padded.take(base + 2, mode="clip")
+    out += -(f + 1.0) * f * (f - 2.0) / 2.0 * padded.take(base + 3, mode="clip")
+    out += (f + 1.0) * f * (f - 1.0) / 6.0 * padded.take(base + 4, mode="clip")
+    return out
+
+
+def _plain_gate(spec: PersonSpec, t_s: np.ndarray) -> np.ndarray:
+    """The gate with every interval evaluated."""
+    g = np.zeros(t_s.size)
+    for start, end in spec.speaking:
+        fade = min(FADE_S, 0.5 * (end - start))
+        inside = np.clip((t_s - start) / fade, 0.0, 1.0) * np.clip((end - t_s) / fade, 0.0, 1.0)
+        np.maximum(g, inside, out=g)
+    return g
+
+
+def test_lagrange_read_is_bit_identical_in_and_outside_the_signal() -> None:
+    rng = np.random.default_rng(3)
+    for dtype in (np.float32, np.float64):
+        padded = _padded(rng.standard_normal(5000)).astype(dtype)
+        pos = np.concatenate([rng.uniform(-40.0, 5040.0, 3000), [-3.0, -1.5, 4999.5, 6000.0]])
+        assert _lagrange4(padded, pos).tobytes() == _plain_lagrange4(padded, pos).tobytes()
+
+
+def test_gate_skipping_far_intervals_is_bit_identical() -> None:
+    spec = PersonSpec("a", ((0.0, 1.0, 0.0, 1.5),), ((0.5, 1.0), (1.2, 1.21), (3.0, 4.0)))
+    for t0 in (0.0, 0.49, 0.99, 1.19, 1.205, 2.0, 2.995, 3.9, 5.0):
+        t = t0 + np.arange(320) / 16000.0 - 0.004 * np.linspace(0.0, 1.0, 320)
+        assert _gate(spec, t).tobytes() == _plain_gate(spec, t).tobytes()
+    assert _gate(spec, np.array([])).size == 0
