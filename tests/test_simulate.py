@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -124,6 +125,12 @@ def test_a_recorded_run_holds_every_cycle_the_merged_config_and_the_pointing(
     decisions = [m.payload for m in messages if isinstance(m.payload, DecisionMsg)]
     explaining = [d for d in decisions if d.pointing is not None]
     assert explaining and any(d.utterance for d in explaining)
+
+
+def test_one_heap_is_taken_on_glibc() -> None:
+    from app.cli.simulate import one_heap
+
+    assert one_heap() is (platform.libc_ver()[0] == "glibc")
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")

@@ -64,6 +64,22 @@ def release_memory() -> None:
     trim(0)
 
 
+M_ARENA_MAX = -8  # glibc's mallopt parameter: how many heaps the threads allocate from
+
+
+def one_heap() -> bool:
+    """Have every thread started from now on allocate from the main heap (glibc's
+    ``mallopt(M_ARENA_MAX, 1)``): each thread's own heap would hold its high-water mark of
+    freed blocks (the audio's and the cameras' arrays, a few MiB each) resident for the rest
+    of the run. Whether it took (False: not glibc)."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return mallopt(M_ARENA_MAX, 1) == 1
+
+
 class Progress:
     """A one-line progress bar on stderr (only when stderr is a terminal or asked for), and
     the resident set sampled at every tenth of the run (always), to show memory stays flat.
@@ -136,6 +152,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     from app.sim.voices import speech_turns
     from app.sim.world import World, check_events, load_world
 
+    one_heap()  # before the run's threads (the video's, the cameras', the audio's) start
     try:
         spec = load_world(args.scenario)
         check_events(spec, world_exhibits(spec, cfg))
