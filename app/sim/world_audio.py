@@ -105,6 +105,8 @@ def _gate(spec: PersonSpec, t_s: np.ndarray) -> np.ndarray:
         if last <= start or first >= end:  # wholly outside: 0 here, g kept as it is
             continue
         fade = min(FADE_S, 0.5 * (end - start))
+        if (first - start) / fade >= 1.0 and (end - last) / fade >= 1.0:
+            return np.ones(t_s.size)  # wholly in its full voice: both clips give 1 everywhere
         inside = np.clip((t_s - start) / fade, 0.0, 1.0) * np.clip((end - t_s) / fade, 0.0, 1.0)
         np.maximum(g, inside, out=g)
     return g
@@ -122,6 +124,14 @@ def _gate_knots(spec: PersonSpec) -> tuple[np.ndarray, np.ndarray] | None:
         knots += [start, start + fade, end - fade, end]
         values += [0.0, 1.0, 1.0, 0.0]
     return np.array(knots), np.array(values)
+
+
+def _on_plateau(knots: tuple[np.ndarray, np.ndarray], first_s: float, last_s: float) -> bool:
+    """Whether ``first_s`` .. ``last_s`` lies within one interval's full voice (between its
+    fades), where ``np.interp`` of the knots is exactly 1."""
+    times = knots[0]
+    k = int(np.searchsorted(times, first_s, side="right")) - 1  # the knot at or before
+    return k % 4 == 1 and k + 1 < times.size and last_s <= times[k + 1]
 
 
 def _speaks_within(spec: PersonSpec, start_s: float, end_s: float) -> bool:
@@ -241,11 +251,16 @@ class WorldAudio:
         if index not in self._knots:
             self._knots[index] = _gate_knots(spec)
         knots = self._knots[index]
-        gate = (_gate(spec, emitted.ravel()) if knots is None
-                else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
-        gain = gate * (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
-        live = gain != 0.0
-        if live.all():  # inside an utterance: every image speaks
+        gain = (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
+        if knots is None or not _on_plateau(knots, float(emitted.min()),
+                                            float(emitted.max())):
+            gate = (_gate(spec, emitted.ravel()) if knots is None
+                    else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
+            gain = gate * gain
+            live = gain != 0.0
+        else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
+            live = None
+        if live is None or live.all():  # inside an utterance: every image speaks
             heard = gain * _lagrange4(voice, emitted.ravel() * self.fs)
         else:  # near its edges: read only the images that do
             heard = np.zeros(gain.size)
