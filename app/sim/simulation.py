@@ -153,7 +153,6 @@ class Simulation:
         # (tracking by detection, around the last faces and where the belief expects
         # faces), the two cameras side by side
         self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
-        self._hearing: ThreadPoolExecutor  # while running: makes and hears the audio blocks
         # ... and following their mouths there, as the pipeline's camera would (the same
         # frames, faces and camera rotations in the same order: the same scores)
         self._mouths = {c.name: MouthTracker() for c in cfg.cameras}
@@ -176,23 +175,14 @@ class Simulation:
         self.agent.joints(t, readings)
         angles = self.drive.gaze.angles_of(readings)
         people = self.world.people_at(t)
-        due = []  # the blocks heard up to now ...
-        while self._audio_t + self.audio_block_s <= t + 1e-9:
-            due.append(self._audio_t)
-            self._audio_t += self.audio_block_s
+        shot = None  # the frames taken now are detected while the audio is made and heard
         if state.cycle % self.camera_every == 0:
-            # the frames taken now are drawn while the hearing thread makes and hears the
-            # blocks (the pipeline's people asked first, as before the blocks), and are
-            # detected while it still hears them; its blocks come before the frames
-            expected = ([e.position_m for e in self.pipeline.persons(t)] if self.hinted
-                        else [])
-            heard = self._hearing.submit(self._hear, due, angles) if due else None
-            shot = self._shoot(t, angles, people, expected)
-            if heard is not None:
-                heard.result()
+            shot = self._shoot(t, angles, people)
+        while self._audio_t + self.audio_block_s <= t + 1e-9:  # blocks heard up to now ...
+            self._hear(self._audio_t, angles)
+            self._audio_t += self.audio_block_s
+        if shot is not None:  # ... before the frames taken now
             self._see(t, *shot)
-        else:
-            self._hear(due, angles)
         for event in self.world.events_between(self._events_t, t):  # a visitor asks
             self.agent.explain(event.ask)
             self.log.asked.append((t, event.ask))
@@ -237,7 +227,7 @@ class Simulation:
         dets = self.detectors[camera][1].detect(image, hints)
         return dets, self._mouths[camera].update(t, image, dets, motion)
 
-    def _shoot(self, t: float, angles, people, expected) -> tuple[list[Frame], list[Future]]:
+    def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
         """Render both cameras from the eyes' pose now and have each camera's thread find the
         faces and follow their mouths (the second camera renders while the first one's are
         sought, both while this thread hears the audio). Returns the frames and the threads'
@@ -245,6 +235,7 @@ class Simulation:
         frames = []
         found = []
         index = self.pipeline.counts.frames
+        expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
         for cam in self.cfg.cameras:
             model = self.models[cam.name]
             pose = camera_pose(self.cfg.kinematics, cam, angles)
@@ -269,16 +260,11 @@ class Simulation:
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
-    def _hear(self, starts: list[float], angles) -> None:
-        """The blocks from ``starts`` made as the microphones at ``angles`` hear the world,
-        and heard by the agent, in order."""
-        if not starts:
-            return
+    def _hear(self, t0: float, angles) -> None:
         origin, axis, _ = microphone_frame(self.cfg, angles)
         n = round(self.audio_block_s * self._fs)
-        for t0 in starts:
-            samples = self.audio.block(t0, n, (origin, axis))
-            self.agent.audio(AudioBlock(t0, samples, self._fs))
+        samples = self.audio.block(t0, n, (origin, axis))
+        self.agent.audio(AudioBlock(t0, samples, self._fs))
 
     def _record(self, t: float, people, readings: dict[str, float]) -> None:
         truth = {p.name: p.position_m for p in people}
@@ -345,8 +331,6 @@ class Simulation:
         self.audio.prepare()
         with single_threaded_opencv(), ExitStack() as pools:
             try:
-                self._hearing = pools.enter_context(ThreadPoolExecutor(
-                    max_workers=1, thread_name_prefix="hear"))
                 for cam in self.cfg.cameras:
                     executor = pools.enter_context(ThreadPoolExecutor(
                         max_workers=1, thread_name_prefix=f"detect-{cam.name}"))
