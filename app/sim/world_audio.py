@@ -59,13 +59,38 @@ def _padded(signal: np.ndarray) -> np.ndarray:
 def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """A signal read at fractional sample positions ``pos`` (zero outside it), given as
     ``_padded(signal)``: taps outside the signal are clipped onto its zero padding."""
-    base = np.floor(pos).astype(np.int64)
+    base = np.floor(pos)
     f = pos - base
-    # taps at base-1, base, base+1, base+2 (signal index i is padded index i + 2)
-    out = -f * (f - 1.0) * (f - 2.0) / 6.0 * padded.take(base + 1, mode="clip")
-    out += (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0 * padded.take(base + 2, mode="clip")
-    out += -(f + 1.0) * f * (f - 2.0) / 2.0 * padded.take(base + 3, mode="clip")
-    out += (f + 1.0) * f * (f - 1.0) / 6.0 * padded.take(base + 4, mode="clip")
+    idx = base.astype(np.int64)  # taps at idx-1 .. idx+2 are padded indices idx+1 .. idx+4
+    fm1, fm2, fp1 = f - 1.0, f - 2.0, f + 1.0
+    tap = np.empty(pos.shape, dtype=padded.dtype)
+    # the weights' products in the order -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2,
+    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes)
+    out = np.negative(f)
+    out *= fm1
+    out *= fm2
+    out /= 6.0
+    idx += 1
+    out *= padded.take(idx, mode="clip", out=tap)
+    term = fp1 * fm1
+    term *= fm2
+    term /= 2.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
+    np.negative(fp1, out=term)
+    term *= f
+    term *= fm2
+    term /= 2.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
+    np.multiply(fp1, f, out=term)
+    term *= fm1
+    term /= 6.0
+    idx += 1
+    term *= padded.take(idx, mode="clip", out=tap)
+    out += term
     return out
 
 
@@ -73,8 +98,15 @@ def _gate(spec: PersonSpec, t_s: np.ndarray) -> np.ndarray:
     """The speaking envelope at times ``t_s``: 1 inside an interval, linear fades of FADE_S
     just inside its edges, 0 outside."""
     g = np.zeros(t_s.size)
+    if t_s.size == 0:
+        return g
+    first, last = float(t_s.min()), float(t_s.max())
     for start, end in spec.speaking:
+        if last <= start or first >= end:  # wholly outside: 0 here, g kept as it is
+            continue
         fade = min(FADE_S, 0.5 * (end - start))
+        if (first - start) / fade >= 1.0 and (end - last) / fade >= 1.0:
+            return np.ones(t_s.size)  # wholly in its full voice: both clips give 1 everywhere
         inside = np.clip((t_s - start) / fade, 0.0, 1.0) * np.clip((end - t_s) / fade, 0.0, 1.0)
         np.maximum(g, inside, out=g)
     return g
@@ -92,6 +124,14 @@ def _gate_knots(spec: PersonSpec) -> tuple[np.ndarray, np.ndarray] | None:
         knots += [start, start + fade, end - fade, end]
         values += [0.0, 1.0, 1.0, 0.0]
     return np.array(knots), np.array(values)
+
+
+def _on_plateau(knots: tuple[np.ndarray, np.ndarray], first_s: float, last_s: float) -> bool:
+    """Whether ``first_s`` .. ``last_s`` lies within one interval's full voice (between its
+    fades), where ``np.interp`` of the knots is exactly 1."""
+    times = knots[0]
+    k = int(np.searchsorted(times, first_s, side="right")) - 1  # the knot at or before
+    return k % 4 == 1 and k + 1 < times.size and last_s <= times[k + 1]
 
 
 def _speaks_within(spec: PersonSpec, start_s: float, end_s: float) -> bool:
@@ -211,11 +251,16 @@ class WorldAudio:
         if index not in self._knots:
             self._knots[index] = _gate_knots(spec)
         knots = self._knots[index]
-        gate = (_gate(spec, emitted.ravel()) if knots is None
-                else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
-        gain = gate * (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
-        live = gain != 0.0
-        if live.all():  # inside an utterance: every image speaks
+        gain = (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
+        if knots is None or not _on_plateau(knots, float(emitted.min()),
+                                            float(emitted.max())):
+            gate = (_gate(spec, emitted.ravel()) if knots is None
+                    else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
+            gain = gate * gain
+            live = gain != 0.0
+        else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
+            live = None
+        if live is None or live.all():  # inside an utterance: every image speaks
             heard = gain * _lagrange4(voice, emitted.ravel() * self.fs)
         else:  # near its edges: read only the images that do
             heard = np.zeros(gain.size)
