@@ -158,18 +158,12 @@ def gate_threshold(probability: float, dof: int) -> float:
     return float(chi2.ppf(probability, dof))
 
 
-def bearing_range_jacobians(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
-                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """d(azimuth, elevation, range) / d(x, y, z) of points at offsets (dx, dy, dz) (K,) each
-    from their camera: (K, 3, 3), with the horizontal distance and the range (K,)."""
-    return offset_jacobians(np.column_stack((dx, dy, dz)))
-
-
 def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``bearing_range_jacobians`` of offsets ``d`` (K, 3), entry by entry the same floats in
-    fewer numpy calls (each row of the Jacobian one or two calls); written into the first
-    three columns of ``h`` (K, 3, >= 3) if given."""
+    """d(azimuth, elevation, range) / d(x, y, z) of points at offsets ``d`` (K, 3) from their
+    camera: (K, 3, 3), with the horizontal distance and the range (K,); entry by entry the
+    one-track ``face_jacobian``'s floats, each row of the Jacobian in one or two numpy calls.
+    Written into the first three columns of ``h`` (K, 3, >= 3) if given."""
     sq = d * d
     rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)

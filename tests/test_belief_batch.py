@@ -12,8 +12,8 @@ from scipy.optimize import linear_sum_assignment
 from attention.association import (
     FORBIDDEN,
     assign,
-    bearing_range_jacobians,
     face_arrays,
+    offset_jacobians,
     valid_face,
 )
 from attention.face_batch import valid_faces
@@ -65,7 +65,7 @@ def test_gating_jacobians_are_the_one_track_jacobians_bit_for_bit() -> None:
     rng = np.random.default_rng(4)
     d = rng.normal(size=(50, 3)) * rng.uniform(0.1, 5.0, (50, 1))
     d[0, :2] = 0.0  # straight above the camera: the floored horizontal distance
-    h, rxy, r = bearing_range_jacobians(*d.T)
+    h, rxy, r = offset_jacobians(d)
     for k in range(len(d)):
         ref = face_jacobian(d[k], (0.0, 0.0, 0.0))
         assert np.array_equal(h[k], ref[:, :3])
