@@ -97,6 +97,23 @@ def rotation_homography(model: CameraModel, rotation_before: np.ndarray,
     return k @ r @ np.linalg.inv(k)
 
 
+class CameraTurn:
+    """A camera's own rotation from frame to frame, as the ``rotation_homography`` the mouth
+    tracker needs: ``step`` per frame, in the frames' order."""
+
+    def __init__(self, model: CameraModel) -> None:
+        self.model = model
+        self._rotation: np.ndarray | None = None  # the camera's at the last frame
+
+    def step(self, rotation: np.ndarray, homography: bool = True) -> np.ndarray | None:
+        """The homography from the last frame's rotation to ``rotation`` (None at the first
+        frame, or when not asked for), which becomes the last."""
+        before, self._rotation = self._rotation, rotation
+        if before is None or not homography:
+            return None
+        return rotation_homography(self.model, before, rotation)
+
+
 class FacePerception:
     """Per camera: detector, camera model, the joint history that places each frame, and the
     mouth tracker that follows its faces' visual speech activity from frame to frame."""
@@ -109,7 +126,7 @@ class FacePerception:
         self._detector = detector
         self.history = history if history is not None else JointHistory()
         self.mouths = MouthTracker()
-        self._rotation: np.ndarray | None = None  # the camera's at the last frame
+        self._turn = CameraTurn(self.model)
 
     @property
     def detector(self) -> FaceDetector:
@@ -131,11 +148,9 @@ class FacePerception:
         its last frame. ``activity``: the mouth scores found elsewhere (a replay's detector
         process), instead of this camera's tracker."""
         pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
+        motion = self._turn.step(pose.rotation, homography=activity is None)
         if activity is None:
-            motion = (None if self._rotation is None
-                      else rotation_homography(self.model, self._rotation, pose.rotation))
             activity = self.mouths.update(frame.stamp_s, frame.image, dets, motion)
-        self._rotation = pose.rotation
         if not dets:
             return []
         out = [measure(d, self.model, pose.rotation, pose.position_m, self.cfg.faces,

@@ -24,7 +24,7 @@ from app.runtime.proc_worker import serve
 from config.schema import RobotConfig
 from gaze.kinematics import GazeAngles, camera_pose
 from perception.camera_model import CameraModel
-from perception.face_measurement import rotation_homography
+from perception.face_measurement import CameraTurn
 from perception.faces import Detection
 from perception.joint_history import JointHistory
 
@@ -58,8 +58,7 @@ class Motion:
         self.cfg = cfg
         self._gaze = GazeController(cfg)
         self.history = JointHistory(span_s=span_s)
-        self._models = {c.name: CameraModel.from_config(c) for c in cfg.cameras}
-        self._rotation: dict[str, np.ndarray] = {}
+        self._turns = {c.name: CameraTurn(CameraModel.from_config(c)) for c in cfg.cameras}
 
     def joints(self, stamp_s: float, readings: dict[str, float]) -> None:
         """A joint reading, as ``Agent.joints`` gives it to the pipeline."""
@@ -71,10 +70,7 @@ class Motion:
         as ``FacePerception.measurements`` finds it."""
         angles: GazeAngles = self.history.at(stamp_s)
         rotation = camera_pose(self.cfg.kinematics, self.cfg.camera(camera), angles).rotation
-        before = self._rotation.get(camera)
-        self._rotation[camera] = rotation
-        return None if before is None else rotation_homography(self._models[camera], before,
-                                                               rotation)
+        return self._turns[camera].step(rotation)
 
 
 class _Worker:

@@ -40,7 +40,7 @@ from hardware.serial_link import SerialLink
 from perception.camera import Frame
 from perception.camera_model import CameraModel
 from perception.detector_pool import single_threaded_opencv
-from perception.face_measurement import rotation_homography
+from perception.face_measurement import CameraTurn
 from perception.faces import Detection, make_detector
 from perception.measurements import FrameResult
 from perception.microphone import AudioBlock
@@ -156,7 +156,7 @@ class Simulation:
         # ... and following their mouths there, as the pipeline's camera would (the same
         # frames, faces and camera rotations in the same order: the same scores)
         self._mouths = {c.name: MouthTracker() for c in cfg.cameras}
-        self._rotations: dict[str, np.ndarray] = {}  # each camera's at its last frame
+        self._turns = {c.name: CameraTurn(self.models[c.name]) for c in cfg.cameras}
         self.hinted = True  # False: around the last faces only, at the configured cadence
         self._face_m = cfg.faces.face_width_m
         self._audio_t = 0.0
@@ -216,10 +216,7 @@ class Simulation:
         """The homography of ``cam``'s rotation since its last frame (None at its first), from
         the pipeline's joint history at ``t``, as ``FacePerception.measurements`` finds it."""
         rotation = camera_pose(self.cfg.kinematics, cam, self.pipeline.history.at(t)).rotation
-        before = self._rotations.get(cam.name)
-        self._rotations[cam.name] = rotation
-        return None if before is None else rotation_homography(self.models[cam.name], before,
-                                                               rotation)
+        return self._turns[cam.name].step(rotation)
 
     def _detect(self, camera: str, t: float, image: np.ndarray, hints: list[Region],
                 motion: np.ndarray | None) -> tuple[list[Detection], list[float | None]]:
