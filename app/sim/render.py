@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -181,79 +180,46 @@ def _draw_exhibit(img: np.ndarray, u: float, v: float, size_px: float, v_floor: 
           _scaled(colour, 1.3))
 
 
-@dataclass(frozen=True)
-class Scene:
-    """One camera image to draw, its random draws made (``scene``): the background, the noise's
-    offset and the people and exhibits in view, far to near, in pixels. Drawing it
-    (``draw``) is then a pure function, so it can run on any thread."""
-
-    cam_model: CameraModel
-    pose: Pose
-    wall_m: float
-    noise_at: tuple[int, int]  # dy, dx into the noise tile
-    # far to near: (True, _draw_exhibit's arguments) or (False, _draw_person's), after the image
-    items: tuple[tuple[bool, tuple], ...]
-
-
-def scene(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
-          rng: np.random.Generator, wall_m: float = _WALL_M,
-          exhibits: Sequence[Exhibit] = ()) -> Scene:
-    """What ``render`` draws, with the same draws from ``rng`` in the same order."""
-    h, w = cam_model.height_px, cam_model.width_px
-    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
-    items: list[tuple[float, PersonState | Exhibit]] = []
-    for item in (*people, *exhibits):
-        local = pose.to_local(item.position_m)
-        if local[0] > _NEAR_M:
-            items.append((float(local[0]), item))
-    drawn: list[tuple[bool, tuple]] = []  # (is an exhibit, its arguments), far to near
-    if items:
-        items.sort(key=lambda entry: -entry[0])  # far to near
-        pts = []
-        for _, item in items:
-            x, y, z = item.position_m
-            for dz in (0.0, -0.2, -0.8):
-                pts.append(pose.to_local((x, y, z + dz)))
-            pts.append(pose.to_local((x, y, 0.0)))
-        local_pts = np.array(pts)
-        px = cam_model.ray_to_pixel(local_pts)
-        px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * h  # a body point behind the camera: below
-        fy_fx = cam_model.fy / cam_model.fx
-        for i, (depth, item) in enumerate(items):
-            (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = px[4 * i: 4 * i + 4]
-            if isinstance(item, Exhibit):
-                size = cam_model.fx * EXHIBIT_SIZE_M / depth
-                if -size < u < w + size:
-                    colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
-                    drawn.append((True, (float(u), float(v), size, float(v_feet), colour)))
-                continue
-            face_w = cam_model.fx * item.face_width_m / depth
-            if u + 3 * face_w < 0 or u - 3 * face_w > w:
-                continue
-            r = float(rng.random()) if item.speaking else 0.0
-            drawn.append((False, (item, float(u), float(v), face_w, float(v_sh),
-                                  float(v_hip), float(v_feet), fy_fx, r)))
-    return Scene(cam_model, pose, wall_m, (dy, dx), tuple(drawn))
-
-
-def draw(sc: Scene) -> np.ndarray:
-    """The BGR (uint8) image of the scene ``sc``."""
-    h, w = sc.cam_model.height_px, sc.cam_model.width_px
-    dy, dx = sc.noise_at
-    img = _noisy_background(_background(sc.cam_model, sc.pose, sc.wall_m),
-                            _NOISE.tile(h, w)[dy:dy + h, dx:dx + w])
-    for is_exhibit, args in sc.items:
-        if is_exhibit:
-            _draw_exhibit(img, *args)
-        else:
-            _draw_person(img, *args)
-    return img
-
-
 def render(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
            rng: np.random.Generator, wall_m: float = _WALL_M,
            exhibits: Sequence[Exhibit] = ()) -> np.ndarray:
     """The BGR (uint8) image of ``people`` (and ``exhibits``, boxes on stands) seen by a
     camera at ``pose`` (global frame), at the model's resolution, nearest in front.
     ``wall_m``: distance of the room's back wall (for the background)."""
-    return draw(scene(cam_model, pose, people, rng, wall_m, exhibits))
+    h, w = cam_model.height_px, cam_model.width_px
+    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
+    img = _noisy_background(_background(cam_model, pose, wall_m),
+                            _NOISE.tile(h, w)[dy:dy + h, dx:dx + w])
+    items: list[tuple[float, PersonState | Exhibit]] = []
+    for item in (*people, *exhibits):
+        local = pose.to_local(item.position_m)
+        if local[0] > _NEAR_M:
+            items.append((float(local[0]), item))
+    if not items:
+        return img
+    items.sort(key=lambda entry: -entry[0])  # far to near
+    pts = []
+    for _, item in items:
+        x, y, z = item.position_m
+        for dz in (0.0, -0.2, -0.8):
+            pts.append(pose.to_local((x, y, z + dz)))
+        pts.append(pose.to_local((x, y, 0.0)))
+    local_pts = np.array(pts)
+    px = cam_model.ray_to_pixel(local_pts)
+    px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * h  # a body point behind the camera: below
+    fy_fx = cam_model.fy / cam_model.fx
+    for i, (depth, item) in enumerate(items):
+        (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = px[4 * i: 4 * i + 4]
+        if isinstance(item, Exhibit):
+            size = cam_model.fx * EXHIBIT_SIZE_M / depth
+            if -size < u < w + size:
+                colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
+                _draw_exhibit(img, float(u), float(v), size, float(v_feet), colour)
+            continue
+        face_w = cam_model.fx * item.face_width_m / depth
+        if u + 3 * face_w < 0 or u - 3 * face_w > w:
+            continue
+        r = float(rng.random()) if item.speaking else 0.0
+        _draw_person(img, item, float(u), float(v), face_w, float(v_sh), float(v_hip),
+                     float(v_feet), fy_fx, r)
+    return img
