@@ -12,6 +12,7 @@ import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from app.cli import ros2, view
 from app.errors import UserError
@@ -52,16 +53,24 @@ def rss_kib() -> int:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
+def _libc(name: str, argtypes: list) -> Any:
+    """The C library function ``name`` among the process's own symbols (glibc's), with its
+    argument types and an int result; None where there is none (not glibc)."""
+    try:
+        fn = getattr(ctypes.CDLL(None), name)
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = argtypes, ctypes.c_int
+    return fn
+
+
 def release_memory() -> None:
     """Collect garbage and hand the C heap's free pages back (glibc's ``malloc_trim``), so
     that the plots made after the run do not add to what the run left resident."""
     gc.collect()
-    try:
-        trim = ctypes.CDLL(None).malloc_trim  # the process's own symbols: glibc's, if any
-    except (OSError, AttributeError):  # not glibc
-        return
-    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
-    trim(0)
+    trim = _libc("malloc_trim", [ctypes.c_size_t])
+    if trim is not None:
+        trim(0)
 
 
 M_ARENA_MAX = -8  # glibc's mallopt parameter: how many heaps the threads allocate from
@@ -70,14 +79,10 @@ M_ARENA_MAX = -8  # glibc's mallopt parameter: how many heaps the threads alloca
 def one_heap() -> bool:
     """Have every thread started from now on allocate from the main heap (glibc's
     ``mallopt(M_ARENA_MAX, 1)``): each thread's own heap would hold its high-water mark of
-    freed blocks (the audio's and the cameras' arrays, a few MiB each) resident for the rest
+    freed blocks (the cameras' and the video's arrays, a few MiB each) resident for the rest
     of the run. Whether it took (False: not glibc)."""
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return mallopt(M_ARENA_MAX, 1) == 1
+    mallopt = _libc("mallopt", [ctypes.c_int, ctypes.c_int])
+    return mallopt is not None and mallopt(M_ARENA_MAX, 1) == 1
 
 
 class Progress:
@@ -152,7 +157,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     from app.sim.voices import speech_turns
     from app.sim.world import World, check_events, load_world
 
-    one_heap()  # before the run's threads (the video's, the cameras', the audio's) start
+    one_heap()  # before the run's threads (the video's, the cameras') start
     try:
         spec = load_world(args.scenario)
         check_events(spec, world_exhibits(spec, cfg))
