@@ -12,8 +12,12 @@ after the minimum dwell; a new speaker needs only a third of the dwell. Modes, a
 engagement modes: ``engaged`` keeps the focus until that person is gone and never glances;
 ``semi`` switches as above and glances; ``unengaged`` lets any stimulus take the focus at once.
 A glance: a person not attended for ``glance_after_s`` is looked at for ``glance_s``, then the
-gaze returns. An explanation: the robot turns to an exhibit, points at it with the arm on its
-side and names it, for ``explain_s``; then it looks at people again.
+gaze returns. A search: a person the belief has lost (looked for where predicted and not
+found), or has not seen for ``SEARCH_UNSEEN_S``, is looked for to either side of that point,
+as far as their position's spread reaches but with the point kept in the widest camera's
+view, first away from where the gaze had been (where the cameras would have seen them). An
+explanation: the robot turns to an exhibit, points at it with the arm on its side and names
+it, for ``explain_s``; then it looks at people again.
 """
 
 from __future__ import annotations
@@ -31,6 +35,10 @@ IN_VIEW_S = 0.5
 NEGLECT_CAP_S = 10.0
 VOICING_S = 0.3  # a speaker heard this recently is speaking now, not just in the hold after
 STAMP_TOLERANCE_S = 1e-6  # block stamps are sums of floats: 16.49 - 16.39 < 0.1
+SEARCH_UNSEEN_S = 1.0  # a person unseen this long is searched for, not just looked at
+SEARCH_LOOK_S = 1.0  # a search looks this long to one side, then to the other
+SEARCH_SIGMAS = 1.5  # ... as far as this many sd of the position, across the line of sight
+SEARCH_EDGE_RAD = math.radians(8.0)  # ... keeping the point this far inside the widest view
 
 
 class PersonLike(Protocol):
@@ -45,6 +53,8 @@ class PersonLike(Protocol):
     unseen_speaker: bool
     voice_onset_s: float
     last_voice_s: float
+    velocity_m_s: tuple[float, float, float]
+    covariance: tuple[tuple[float, float, float], ...]
 
 
 @dataclass
@@ -74,6 +84,10 @@ class Arbiter:
         self._explained: dict[str, float] = {}
         self._requested: str | None = None
         self._started = False
+        self._search: tuple[int, float, float] | None = None  # (track id, start, first side)
+        widest = max((c.hfov_rad for c in cfg.cameras), default=0.0)
+        self._max_search_rad = max(0.5 * widest - SEARCH_EDGE_RAD, 0.0)
+        self._last_gaze_m: tuple[float, float, float] | None = None
         # (stamp, track id or None) each time the gaze moves to another person or to none:
         # run lengths, so it grows with the changes, not with the steps
         self.focus_log: list[tuple[float, int | None]] = []
@@ -142,13 +156,51 @@ class Arbiter:
         if target_id is None:
             ahead = (self.head_m[0] + 2.0, self.head_m[1], self.head_m[2])
             self._log_focus(t_s, None)
+            self._search = None
+            self._last_gaze_m = ahead
             return Decision(GazeTarget(t_s, ahead, "idle", "", "nobody"), None, utterance, None)
         self.last_attended[target_id] = t_s
         person = people[target_id]
         self._log_focus(t_s, target_id)
-        gaze = GazeTarget(t_s, tuple(person.position_m), "person", str(target_id), reason,
-                          target_id, tuple(person.velocity_m_s))  # type: ignore[arg-type]
+        point, velocity = tuple(person.position_m), tuple(person.velocity_m_s)
+        if not person.speaking and not person.unseen_speaker and (
+                person.status == "lost" or t_s - person.last_seen_s > SEARCH_UNSEEN_S):
+            point, velocity, reason = self._search_point(t_s, person), (0.0, 0.0, 0.0), "search"
+        else:
+            self._search = None
+        self._last_gaze_m = point  # type: ignore[assignment]
+        gaze = GazeTarget(t_s, point, "person", str(target_id), reason,  # type: ignore[arg-type]
+                          target_id, velocity)  # type: ignore[arg-type]
         return Decision(gaze, None, utterance, self.focus)
+
+    def _search_point(self, t_s: float, person: PersonLike) -> tuple[float, float, float]:
+        """Where to look for a lost ``person``: their position turned about the head to one
+        side, then the other, every ``SEARCH_LOOK_S``, by the bearing that ``SEARCH_SIGMAS``
+        sd of their horizontal spread make at their distance (at most half the widest view
+        less ``SEARCH_EDGE_RAD``: the point itself stays in view). The first side is away from
+        the previous gaze: the person was not found on the side the cameras covered."""
+        hx, hy, _ = self.head_m
+        px, py, pz = person.position_m
+        dx, dy = px - hx, py - hy
+        bearing, dist = math.atan2(dy, dx), math.hypot(dx, dy)
+        if self._search is None or self._search[0] != person.track_id:
+            side = 1.0
+            if self._last_gaze_m is not None:
+                before = math.atan2(self._last_gaze_m[1] - hy, self._last_gaze_m[0] - hx)
+                turn = math.remainder(bearing - before, math.tau)
+                side = -1.0 if turn < 0.0 else 1.0
+            self._search = (person.track_id, t_s, side)
+        _, start_s, side = self._search
+        if int((t_s - start_s) / SEARCH_LOOK_S) % 2 == 1:
+            side = -side
+        c = person.covariance
+        # the position's variance across the line of sight (unit vector (-sin, cos))
+        s, k = math.sin(bearing), math.cos(bearing)
+        across = c[0][0] * s * s - 2.0 * c[0][1] * s * k + c[1][1] * k * k
+        offset = min(math.atan2(SEARCH_SIGMAS * math.sqrt(max(across, 0.0)), max(dist, 0.1)),
+                     self._max_search_rad)
+        look = bearing + side * offset
+        return (hx + dist * math.cos(look), hy + dist * math.sin(look), pz)
 
     def _log_focus(self, t_s: float, track_id: int | None) -> None:
         """Log the gaze's person (None: nobody or an exhibit) if it differs from the last."""

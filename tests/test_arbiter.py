@@ -25,6 +25,8 @@ class Person:
     voice_onset_s: float = -math.inf
     last_voice_s: float = -math.inf
     velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    covariance: tuple[tuple[float, float, float], ...] = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0),
+                                                          (0.0, 0.0, 0.01))
 
 
 def talking(person: Person, onset_s: float, now_s: float) -> Person:
@@ -242,3 +244,45 @@ def test_an_unseen_voice_takes_the_floor_once_the_visible_speaker_has_stopped() 
     steps = run(arb, lambda t: [ended, B, talking(voice, 3.0, t)], 3.0, 3.6)
     first = next(t for t, d in steps if d.gaze.track_id == 9)
     assert first - 2.8 <= VOICING_S + 0.08 + 1e-9  # one period after A is no longer heard
+
+
+def _bearing_deg(point, head) -> float:
+    return math.degrees(math.atan2(point[1] - head[1], point[0] - head[0]))
+
+
+def test_a_lost_person_is_searched_for_away_from_where_the_gaze_was_then_the_other_side(
+) -> None:
+    arb = arbiter(glance_after_s=100.0, weight_neglect=0.0)
+    head = arb.head_m
+    left = Person(1, (1.8, 0.6, 1.5))
+    run(arb, [left], 0.0, 2.0)  # the gaze is on the left person
+    spread = ((0.3, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 0.01))  # 0.55 m sd
+    gone = Person(2, (1.6, -0.55, 1.45), status="lost", covariance=spread, last_seen_s=0.0,
+                  first_seen_s=-10.0)
+    steps = run(arb, [gone], 2.0, 6.0)  # the left person walked off; the other is lost
+    looks = [(t, _bearing_deg(d.gaze.position_m, head)) for t, d in steps
+             if d.gaze.track_id == 2]
+    assert looks and all(d.gaze.reason == "search" for t, d in steps if d.gaze.track_id == 2)
+    own = _bearing_deg(gone.position_m, head)
+    t0, first = looks[0]
+    # first to the right, away from the left person the cameras had in view ...
+    assert first < own - 10.0
+    # ... never so far that the lost person's own point leaves the wide camera's view ...
+    half = math.degrees(0.5 * max(c.hfov_rad for c in arb.cfg.cameras))
+    assert all(abs(b - own) <= half - 7.9 for _, b in looks)
+    # ... then, a look later, to the other side; the looks stand still (no velocity)
+    later = [b for t, b in looks if t0 + 1.05 <= t < t0 + 1.95]
+    assert later and all(b > own + 10.0 for b in later)
+    assert all(d.gaze.velocity_m_s == (0.0, 0.0, 0.0) for _, d in steps
+               if d.gaze.track_id == 2)
+
+
+def test_a_person_seen_just_now_is_looked_at_not_searched_for() -> None:
+    arb = arbiter(glance_after_s=100.0, weight_neglect=0.0)
+    seen = Person(2, (1.6, -0.55, 1.45), last_seen_s=0.0)
+    steps = run(arb, lambda t: [replace(seen, last_seen_s=t)], 0.0, 3.0)
+    assert all(d.gaze.reason == "focus" and d.gaze.position_m == seen.position_m
+               for _, d in steps)
+    # unseen for over a second (out of view, say): searched for around its point
+    steps = run(arb, [seen], 3.0, 4.0)
+    assert {d.gaze.reason for _, d in steps} == {"search"}
