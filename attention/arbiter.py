@@ -12,12 +12,13 @@ after the minimum dwell; a new speaker needs only a third of the dwell. Modes, a
 engagement modes: ``engaged`` keeps the focus until that person is gone and never glances;
 ``semi`` switches as above and glances; ``unengaged`` lets any stimulus take the focus at once.
 A glance: a person not attended for ``glance_after_s`` is looked at for ``glance_s``, then the
-gaze returns. A search: a person the belief has lost (looked for where predicted and not
-found), or has not seen for ``SEARCH_UNSEEN_S``, is looked for to either side of that point,
-as far as their position's spread reaches but with the point kept in the widest camera's
-view, first away from where the gaze had been (where the cameras would have seen them). An
-explanation: the robot turns to an exhibit, points at it with the arm on its side and names
-it, for ``explain_s``; then it looks at people again.
+gaze returns (``glance_during_speech``: while someone speaks too, as the first version did).
+A search: a person the belief has lost (looked for where predicted and not found), or has
+not seen for ``SEARCH_UNSEEN_S``, is looked for to either side of that point, as far as their
+position's spread reaches but with the point kept in the widest camera's view, first away
+from where the gaze had been (where the cameras would have seen them). An explanation: the
+robot turns to an exhibit, points at it with the arm on its side and names it, for
+``explain_s``; then it looks at people again.
 """
 
 from __future__ import annotations
@@ -268,7 +269,8 @@ class Arbiter:
     def _glance(self, t_s: float, people: dict[int, PersonLike]) -> int | None:
         if self.mode == "engaged":
             return None
-        if any(q.speaking for q in people.values()):  # glances only in pauses of speech
+        if not self.p.glance_during_speech and any(q.speaking for q in people.values()):
+            # glances only in pauses of speech
             if self.glance is not None:
                 self._end_glance(t_s)
             return None

@@ -326,6 +326,7 @@ class Arbiter:
     min_dwell_s: float = field(1.5, ge=0)
     glance_after_s: float = field(5.0, gt=0)
     glance_s: float = field(0.7, gt=0)
+    glance_during_speech: bool = False  # true: glances while someone speaks too
     speaker_confirm_s: float = field(0.1, ge=0)  # speech this long takes the floor
     explain_every_s: float = field(45.0, ge=0)  # 0: only when asked
     explain_s: float = field(3.0, gt=0)

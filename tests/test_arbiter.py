@@ -193,6 +193,12 @@ def test_the_gaze_stays_on_a_visible_speaker_without_glances() -> None:
     assert all(d.gaze.track_id == 1 and d.gaze.reason == "speaking" for d in during)
     # in the pause the gaze goes round the others again
     assert any(d.gaze.track_id != 1 for t, d in steps if t >= 10.0)
+    # the watchful profile glances while A speaks too, and A keeps the focus
+    arb = arbiter(glance_after_s=1.0, glance_s=0.5, glance_during_speech=True)
+    steps = run(arb, people, 1.0, 10.0)
+    during = [d for t, d in steps if 1.2 <= t < 10.0]
+    assert {d.gaze.track_id for d in during if d.gaze.reason == "glance"} >= {2, 3}
+    assert all(d.focus_id == 1 for d in during)
 
 
 def test_an_unseen_voice_has_the_floor_only_while_no_visible_person_speaks() -> None:

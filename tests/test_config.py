@@ -137,3 +137,17 @@ def test_cli_reports_config_error_in_one_line(tmp_path: Path) -> None:
         "config error: robot.yaml: gaze.yaw.joints[1].limit_rad: must be > 0"
     )
     assert "Traceback" not in proc.stderr
+
+
+def test_every_profile_loads_over_the_bundled_config() -> None:
+    from pathlib import Path
+
+    from config import load_config
+
+    profiles = sorted((Path(__file__).parents[1] / "config" / "profiles").glob("*.yaml"))
+    assert len(profiles) >= 2
+    for path in profiles:
+        load_config(path)
+    assert load_config(Path(__file__).parents[1] / "config/profiles/watchful.yaml"
+                       ).attention.arbiter.glance_during_speech
+    assert not load_config().attention.arbiter.glance_during_speech
