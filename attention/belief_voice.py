@@ -11,7 +11,7 @@ import numpy as np
 
 from attention.association import front_bearing, side_of
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track, cone_hx
-from attention.voice import VoiceAttribution, visible
+from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
 from config.schema import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement
 
@@ -66,19 +66,28 @@ class VoiceSteps:
         self.counts["merged"] += 1
 
     def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
-        """The visible face track nearest the hypothesis' recent voice cones, if one lies
-        within ``mirror_clearance_rad`` of any of them; None if none does."""
+        """Of the visible face tracks within ``mirror_clearance_rad`` of the hypothesis'
+        recent voice cones, the one that best explains the voice: near the cones (a Gaussian
+        of half the clearance) and, as the voice attribution weighs it, with a mouth seen
+        moving. Two faces on nearly one cone go by their mouths. None if no face is near."""
         if hypothesis.mic is None or not hypothesis.voice_cones:
             return None
         origin, axis = hypothesis.mic
-        best, best_gap = None, self.settings.mirror_clearance_rad
+        clearance = self.settings.mirror_clearance_rad
+        best, best_fit = None, 0.0
         for tr in self._tracks:
             if tr is hypothesis or not visible(tr, t_s):
                 continue
             cone = float(cone_hx(tr.kf.x, origin, axis)[0])
             gap = min(abs(cone - c) for c in hypothesis.voice_cones)
-            if gap <= best_gap:
-                best, best_gap = tr, gap
+            if gap > clearance:
+                continue
+            fit = math.exp(-2.0 * (gap / clearance) ** 2)
+            score = fresh_mouth(tr, t_s)
+            if score is not None:
+                fit *= mouth_odds(score, self.voices.settings.mouth_weight)
+            if fit > best_fit:
+                best, best_fit = tr, fit
         return best
 
     def _unseen_speaker(self, m: SoundMeasurement) -> Track:

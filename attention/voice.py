@@ -151,6 +151,7 @@ class VoiceAttribution:
         self._last_s = m.stamp_s
         post = {ELSEWHERE: prior[ELSEWHERE] * _UNIFORM**TEMPERING}
         fits: dict[int, float] = {}
+        liks: dict[int, float] = {}
         for tr in tracks:
             d2, var = cone_fit(tr, m)
             fits[tr.id] = d2
@@ -158,6 +159,7 @@ class VoiceAttribution:
             score = fresh_mouth(tr, m.stamp_s)
             if score is not None:
                 lik *= mouth_odds(score, s.mouth_weight)
+            liks[tr.id] = lik
             post[tr.id] = prior[tr.id] * lik**TEMPERING
         total = sum(post.values())
         self.posterior = {i: v / total for i, v in post.items()} if total > 0 else prior
@@ -173,8 +175,10 @@ class VoiceAttribution:
         credited = best if best is not None and lead >= s.credit_probability else None
         faces = [tr for tr in tracks if visible(tr, m.stamp_s) and fits[tr.id] <= s.gate
                  and not mouth_still(tr, m.stamp_s)]
+        # into the face that best explains the block, its mouth counted: of two faces on
+        # nearly one cone, the one seen talking, not merely the nearer cone
         merges = tuple(
-            (h, min(faces, key=lambda f: fits[f.id])) for h in tracks
+            (h, max(faces, key=lambda f: liks[f.id])) for h in tracks
             if h.unseen_speaker and faces and fits[h.id] <= s.gate)
         also = tuple(tr for tr in tracks
                      if tr is not credited and mouth_talking(tr, m.stamp_s))

@@ -196,6 +196,38 @@ def test_no_mirror_while_a_face_in_view_lies_near_the_voice() -> None:
     assert all(p.position_m[0] > 0.0 for p in people)
 
 
+def test_a_hypothesis_between_two_faces_is_merged_into_the_one_seen_talking() -> None:
+    """Carla talks; her voice comes biased toward anna, whose face is nearer that cone, and
+    starts a hypothesis. It is merged into carla, whose mouth is seen moving, not into anna,
+    not seen still but nearer the cone: when a block of the voice gates with both faces, and
+    when the hypothesis is looked at and not found (``mouth``: a short glimpse of the faces
+    between the blocks)."""
+    carla = (2.2, 0.25, 1.6)  # about 6.5 deg left: 7 deg from anna, both in view
+    between = (2.2, 0.42, 1.6)  # the voice's cone: nearer anna's than carla's
+    mouths = {0: 0.40, 1: 0.75}
+    for later_sigma in (0.05, None):  # later blocks gate with both faces; no later blocks
+        b = Belief(SETTINGS)
+        t = 0.0
+        while t < 0.4:
+            see(b, (ANNA, carla), t, mouths=mouths)
+            t += DT
+        talker, quiet = track_near(b, carla, t).track_id, track_near(b, ANNA, t).track_id
+        for k in range(8):  # sigma far too small: the blocks gate with neither face
+            t += BLOCK
+            if k % 4 == 0:
+                see(b, (ANNA, carla), t, mouths=mouths)
+            hear(b, between, t, sigma=0.005)
+        assert b.counts["unseen_speakers"] == 1
+        for k in range(SETTINGS.confirm_window + 2):
+            t += DT
+            see(b, (ANNA, carla), t, mouths=mouths)
+            if later_sigma is not None and k < 4:
+                hear(b, between, t, sigma=later_sigma)
+        assert not [p for p in b.persons(t) if p.unseen_speaker]
+        assert b.counts["flipped"] == 0 and b.counts["merged"] == 1
+        assert b.person(talker, t).speaking and not b.person(quiet, t).speaking
+
+
 def test_the_mirror_is_still_taken_when_no_face_is_near_the_cone() -> None:
     b = Belief(SETTINGS)
     speaker = (-1.2, 1.5, 1.6)  # behind-left: heard at the mirrored front bearing
