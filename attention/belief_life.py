@@ -38,6 +38,19 @@ def _position_fit(a: Track, b: Track) -> tuple[float, float] | None:
     return d2, d2 + float(logdet)
 
 
+def _likelier_than_newcomer(old: Track, new: Track, area_m2: float) -> bool:
+    """Whether ``new``'s position is likelier under ``old``'s (both covariances, on the floor)
+    than a newcomer's anywhere on ``area_m2``: an old track spread wide by seconds out of
+    view agrees with a face far off, but a person standing still there is then likelier."""
+    d = new.kf.x[:2] - old.kf.x[:2]
+    s = old.kf.P[:2, :2] + new.kf.P[:2, :2]
+    det = float(s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0])
+    if not det > 0.0:
+        return False
+    d2 = float(s[1, 1] * d[0] * d[0] - 2.0 * s[0, 1] * d[0] * d[1] + s[0, 0] * d[1] * d[1]) / det
+    return math.exp(-0.5 * d2) / (2.0 * math.pi * math.sqrt(det)) > 1.0 / area_m2
+
+
 class LifeCycleSteps(VoiceSteps):
     """The life-cycle methods of ``attention.belief.Belief`` (state kept by ``Belief``; an
     unseen speaker's merge and mirror are ``VoiceSteps``')."""
@@ -81,14 +94,16 @@ class LifeCycleSteps(VoiceSteps):
         """A newly confirmed track that agrees (Mahalanobis, 3 dof) with an older confirmed
         or lost one not seen in this batch is that person found again: the old track takes
         its state and keeps its id. Of several, the most likely (``_position_fit``'s cost),
-        not the nearest by d^2, which an old track's spread alone would win. Returns the old
-        track, if any (``new`` is then to go)."""
+        not the nearest by d^2, which an old track's spread alone would win; and only where
+        that is likelier than a newcomer (``newcomer_area_m2``). Returns the old track, if
+        any (``new`` is then to go)."""
         best, best_cost = None, math.inf
         for old in self._tracks:
             if old is new or old.id in hit or old.status == "tentative" or old.unseen_speaker:
                 continue
             fit = _position_fit(old, new)
-            if fit is not None and fit[0] <= self.gates.face and fit[1] < best_cost:
+            if fit is not None and fit[0] <= self.gates.face and fit[1] < best_cost \
+                    and _likelier_than_newcomer(old, new, self.settings.newcomer_area_m2):
                 best, best_cost = old, fit[1]
         if best is None:
             return None
@@ -135,6 +150,8 @@ class LifeCycleSteps(VoiceSteps):
                         face = self._face_on_cone(tr, stamp_s) if tr.unseen_speaker else None
                         if face is not None:  # a face in view explains the voice
                             self._merge_voice(tr, face)
+                            if tr.id in hit:  # the face, hit, took the hypothesis's id
+                                hit.add(face.id)
                             dead.add(tr.id)
                             self.counts["deleted"] -= 1  # merged, not lost
                         elif tr.unseen_speaker and not tr.flipped and tr.mic is not None:

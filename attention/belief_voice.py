@@ -57,7 +57,12 @@ class VoiceSteps:
 
     def _merge_voice(self, hypothesis: Track, face: Track) -> None:
         """An unseen speaker's voice belongs to ``face``: its speech goes over to the face's
-        track (the caller removes the hypothesis)."""
+        track (the caller removes the hypothesis). The person keeps the older of the two
+        ids, as a reacquired track does: a hypothesis heard before the face was tracked
+        gives the face its id, so the one person is not given a new one."""
+        if hypothesis.first_seen_s < face.first_seen_s:
+            hypothesis.id, face.id = face.id, hypothesis.id
+            face.first_seen_s = hypothesis.first_seen_s
         face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
             if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
         face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)

@@ -290,6 +290,7 @@ class Belief:
     delete_misses: int = field(15, ge=1)  # misses in view before a track is deleted
     lost_spread_m: float = field(0.5, ge=0)  # a lost person may have moved this far (sd)
     lost_keep_s: float = field(20.0, gt=0)  # a lost track is kept this long after its face
+    newcomer_area_m2: float = field(30.0, gt=0)  # a new face may be a newcomer anywhere here
     delete_sigma_m: float = field(2.5, gt=0)  # out of view: deleted when this uncertain
     speaking_hold_s: float = field(1.5, gt=0)  # a speaker stays "speaking" this long
     unseen_speaker_distance_m: float = field(2.0, gt=0)

@@ -485,6 +485,36 @@ def test_a_person_found_again_goes_to_the_likeliest_old_track() -> None:
     assert q is None or math.dist(q.position_m, far) < 0.5
 
 
+def test_a_face_far_from_a_person_unseen_for_seconds_is_a_newcomer() -> None:
+    """A person out of view for 5 s has a track spread wide enough to gate with a face 2 m
+    off, but a newcomer there is likelier than that person having walked there: the face
+    starts its own person, and the old track stays where it was. Nearer (0.8 m), the same
+    face is the old person found again."""
+    left = (2.0, 0.9, 1.6)
+    away = GazeAngles(neck_yaw_rad=-0.35, neck_pitch_rad=-0.25)
+    for offset, newcomer in (((-0.4, -1.95), True), ((-0.1, -0.8), False)):
+        b, t = confirmed_at(left)
+        (p,) = b.persons(t)
+        assert not wide(t, away).sees(left)
+        while t < 5.5:  # the robot looks to the right: the person on the left coasts unseen
+            t += DT
+            v = wide(t, away)
+            b.update_faces(t, [], [v])
+        assert b.person(p.track_id, t).status == "confirmed"
+        found = (left[0] + offset[0], left[1] + offset[1], left[2])
+        assert wide(t, away).sees(found)
+        for _ in range(6):
+            t += DT
+            see(b, found, t, away)
+        people = {e.track_id: e for e in b.persons(t) if e.status == "confirmed"}
+        q = next(e for e in people.values() if math.dist(e.position_m, found) < 0.2)
+        if newcomer:
+            assert q.track_id != p.track_id and b.counts["reacquired"] == 0
+            assert math.dist(people[p.track_id].position_m, left) < 0.3
+        else:
+            assert q.track_id == p.track_id and b.counts["reacquired"] == 1
+
+
 def test_false_detection_does_not_drag_a_coasting_track() -> None:
     b, t = confirmed_at(AHEAD, 10)
     away = GazeAngles(neck_yaw_rad=-0.56, spine_yaw_rad=-1.0, neck_pitch_rad=-0.25)

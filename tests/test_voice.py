@@ -159,6 +159,7 @@ def test_a_hypothesis_a_visible_face_explains_is_merged_into_it() -> None:
         t += BLOCK
         hear(b, speaker, t)
     assert b.counts["unseen_speakers"] == 1
+    (heard,) = b.persons(t)
     turned = GazeAngles(neck_yaw_rad=0.35, neck_pitch_rad=-0.25)
     assert camera_view(CFG, "wide", turned, t).sees(speaker)
     for k in range(40):  # the robot turned: face and voice together
@@ -171,6 +172,35 @@ def test_a_hypothesis_a_visible_face_explains_is_merged_into_it() -> None:
     (p,) = [p for p in people if p.status == "confirmed"]
     assert p.speaking and math.dist(p.position_m, speaker) < 0.3
     assert b.counts["takeovers"] + b.counts["merged"] >= 1 and b.counts["flipped"] == 0
+    assert p.track_id == heard.track_id  # heard first: the person keeps that id
+
+
+def test_a_face_that_a_hypothesis_heard_first_is_merged_into_takes_its_id() -> None:
+    """A voice from out of view, biased by echoes, starts a hypothesis; the robot turns,
+    the speaker's face, 6 deg off the hypothesis, starts a track of its own; the next blocks
+    gate with both and merge them. The person keeps the id they were heard under first."""
+    b = Belief(SETTINGS)
+    speaker = (1.6, 1.1, 1.6)  # out of the wide view at LOOK_UP
+    t = 0.0
+    for _ in range(8):
+        t += BLOCK
+        hear(b, speaker, t, sigma=0.01, noise=math.radians(6.0))
+    (heard,) = b.persons(t)
+    assert heard.unseen_speaker
+    turned = GazeAngles(neck_yaw_rad=0.35, neck_pitch_rad=-0.25)
+    for _ in range(4):  # the face alone: a track of its own, confirmed
+        t += DT
+        see(b, (speaker,), t, turned)
+    assert b.counts["takeovers"] == 0
+    for k in range(20):  # face and unbiased voice together
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, (speaker,), t, turned)
+        hear(b, speaker, t, sigma=0.05, angles=turned)
+    assert b.counts["merged"] == 1 and b.counts["takeovers"] == 0
+    (p,) = b.persons(t)
+    assert p.track_id == heard.track_id and not p.unseen_speaker and p.speaking
+    assert p.first_seen_s == heard.first_seen_s and math.dist(p.position_m, speaker) < 0.3
 
 
 def test_no_mirror_while_a_face_in_view_lies_near_the_voice() -> None:
