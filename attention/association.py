@@ -211,7 +211,8 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     pair (the same quantities; rounding can differ in the last bit).
     """
     n, m = len(positions_m), len(z)
-    out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
+    out = np.empty((3, n, m))  # d2, cost, bearing d2
+    out.fill(math.inf)
     if geometry is not None:
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
@@ -266,8 +267,8 @@ def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarr
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
         d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
-        d2_bearing = np.divide((q[:, _BEARING_Q] * s[:, _BEARING_S]) @ _BEARING_WEIGHTS,
-                               c[:, 2], out=vals[2])
+        bearing_terms = q[:, _BEARING_Q] * s[:, _BEARING_S]
+        d2_bearing = np.divide(bearing_terms @ _BEARING_WEIGHTS, c[:, 2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
         ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
@@ -284,14 +285,14 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     if d2.size == 0:
         return []
     ok = d2 <= gate
-    if not np.logical_or.reduce(ok, axis=None):
+    rows, cols = np.nonzero(ok)  # in row order
+    if not len(rows):
         return []
-    per_face, per_track = np.add.reduce(ok, axis=0), np.add.reduce(ok, axis=1)
-    if np.maximum.reduce(per_face) <= 1 and np.maximum.reduce(per_track) <= 1:
+    rows_l, cols_l = rows.tolist(), cols.tolist()
+    if len(set(rows_l)) == len(rows_l) == len(set(cols_l)):
         # no track or face in two gated pairs: the optimal assignment takes them all (any
         # other has a forbidden pair more), in row order as linear_sum_assignment gives
-        rows, cols = np.nonzero(ok)
-        return list(zip(rows.tolist(), cols.tolist()))
+        return list(zip(rows_l, cols_l))
     c = np.where(ok, cost, FORBIDDEN)
     rows, cols = linear_sum_assignment(c)
     keep = ok[rows, cols]

@@ -35,6 +35,7 @@ import heapq
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
+from operator import attrgetter
 
 import numpy as np
 
@@ -52,6 +53,7 @@ from perception.measurements import FaceMeasurement, SoundMeasurement
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 STATUSES = ("tentative", "confirmed", "lost")
+_ID, _KF = attrgetter("id"), attrgetter("kf")  # of every track at once, at C speed
 
 
 @dataclass(frozen=True)
@@ -215,9 +217,9 @@ class Belief(LifeCycleSteps):
                                      geometry)
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
-                for tr, xk, pk in zip(self._tracks, rows_out[2], rows_out[3]):  # (in order)
-                    tr.kf.x, tr.kf.P = xk, pk
-                    hit.add(tr.id)
+                for kf, xk, pk in zip(map(_KF, self._tracks), rows_out[2], rows_out[3]):
+                    kf.x, kf.P = xk, pk  # (in order)
+                hit.update(map(_ID, self._tracks))
                 for tr, m, _, _ in pairs:
                     if m.mouth_activity is not None:
                         tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
@@ -252,7 +254,7 @@ class Belief(LifeCycleSteps):
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
         # track was hit, nobody needs it)
         seen = np.zeros(len(old), dtype=bool)
-        if any(tr.id not in hit for tr in old):
+        if not hit.issuperset(map(_ID, old)):
             fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
             for v in views:
                 seen = seen | (v.sees_many(predicted) & ~hidden_behind(

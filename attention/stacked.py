@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import attrgetter, is_, itemgetter
 
 import numpy as np
 
@@ -31,6 +32,10 @@ TWO_PI = 2.0 * math.pi
 
 
 Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
+# the per-track fields the stacked steps read, fetched over a crowd at C speed
+_T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
+_KF_X, _KF_P, _UNSEEN = attrgetter("kf.x"), attrgetter("kf.P"), attrgetter("unseen_speaker")
+_OWNER, _FACE, _KIND = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
@@ -46,29 +51,34 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
         tracks[0].predict_to(t_s, model)
         return None
     groups: dict[tuple[float, bool], list[Track]] = {}
-    times = [tr.t_s for tr in tracks]
-    coasting = [t_s - tr.last_seen_s > COAST_AFTER_S for tr in tracks]  # Track.coasting
+    times = list(map(_T_S, tracks))
+    # Track.coasting; t_s - last_seen_s falls as last_seen_s grows (rounding is monotone),
+    # so every track coasts alike when the least and the most recently seen ones do
+    last = list(map(_LAST_SEEN_S, tracks))
+    coast_first = t_s - min(last, default=0.0) > COAST_AFTER_S
     if times and times.count(times[0]) == len(times) \
-            and coasting.count(coasting[0]) == len(coasting):  # the usual case: one group
+            and coast_first == (t_s - max(last) > COAST_AFTER_S):  # the usual case: one group
         if t_s - times[0] > 0.0:
-            groups[t_s - times[0], coasting[0]] = list(tracks)
+            groups[t_s - times[0], coast_first] = list(tracks)
     else:
-        for tr, t0, coast in zip(tracks, times, coasting):
+        for tr, t0, seen in zip(tracks, times, last):
             if t_s - t0 > 0.0:
-                groups.setdefault((t_s - t0, coast), []).append(tr)
+                groups.setdefault((t_s - t0, t_s - seen > COAST_AFTER_S), []).append(tr)
     x = p = None
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
-        if rows is not None and len(group) == len(rows[2]) and all(
-                tr.kf.x is a and tr.kf.P is b for tr, a, b in zip(group, rows[2], rows[3])):
+        if rows is not None and len(group) == len(rows[2]) \
+                and all(map(is_, map(_KF_X, group), rows[2])) \
+                and all(map(is_, map(_KF_P, group), rows[3])):
             xs, ps = rows[0], rows[1]
         else:
             xs = np.array([tr.kf.x for tr in group])
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
         p = f @ ps @ f.T + q
-        for tr, xi, pi in zip(group, list(x), list(p)):
-            tr.kf.x, tr.kf.P = xi, pi
+        for tr, xi, pi in zip(group, x, p):  # (row views, as list(x) gives them)
+            kf = tr.kf
+            kf.x, kf.P = xi, pi
             tr.t_s = t_s
     if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
         return x, p  # type: ignore[return-value]
@@ -84,7 +94,8 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
-                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0) & conditioned_minors(a))
+                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0)
+                & conditioned_minors(a))
 
 
 # of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
@@ -162,8 +173,11 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         y_all = rows[:, :3] - hx_all
         if geometry.may_wrap(rows[:, 0]):
             y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
-        linear = np.maximum.reduce(np.abs(y_all[:, :2]), axis=1) <= LINEAR_BEARING_RAD
-    if np.logical_and.reduce(linear):
+        off = np.abs(y_all[:, :2])
+        # None: all linear, as the largest is (a nan is carried through the max, and fails)
+        linear = None if len(off) and np.maximum.reduce(off, axis=None) <= LINEAR_BEARING_RAD \
+            else np.maximum.reduce(off, axis=1) <= LINEAR_BEARING_RAD
+    if linear is None or np.logical_and.reduce(linear):
         idx: list[int] = list(range(len(faces)))
         x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
     else:
@@ -238,6 +252,18 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
     the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
     if the faces share an origin."""
+    owners = list(map(_OWNER, pairs))
+    if len(pairs) == len(tracks) >= STACKED_FROM and owners == tracks \
+            and list(map(_KIND, pairs)).count("full") == len(pairs) \
+            and not any(map(_UNSEEN, owners)):  # (list == compares Tracks by identity)
+        # the usual case: every track in order, each with a face's bearing and range
+        faces = list(map(_FACE, pairs))
+        if rows is None:
+            done = face_updates(x_all, p_all, faces, [pr[3] for pr in pairs], None, rows_out,
+                                geometry)
+        else:
+            done = face_updates(x_all, p_all, faces, (), rows, rows_out, geometry)
+        return dict(enumerate(done))
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
