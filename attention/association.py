@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from attention.track import Track, cone_hx, well_conditioned
+from attention.track import Track, well_conditioned
 
 if TYPE_CHECKING:
     from attention.face_geometry import TrackGeometry
@@ -123,36 +123,6 @@ def valid_sound(m: SoundMeasurement) -> bool:
         return False
 
 
-def side_of(x: np.ndarray, m: SoundMeasurement) -> float:
-    """In front of the microphone pair (> 0) or behind it (< 0)."""
-    o, f = m.origin_m, m.forward_m
-    return (x[0] - o[0]) * f[0] + (x[1] - o[1]) * f[1]
-
-
-def front_bearing(m: SoundMeasurement, distance_m: float, height_m: float) -> float:
-    """The azimuth, near the front reading ``m.azimuth_rad``, at which a mouth
-    ``distance_m`` away (horizontally) at ``height_m`` lies on the measured cone. The front
-    reading assumes the mouth at microphone height; above it the same cone angle needs a
-    bearing further from the pair's broadside. A few Newton steps; the front reading if the
-    cone does not reach that height (beyond endfire)."""
-    az = m.azimuth_rad
-    ox, oy, _ = m.origin_m
-
-    def cone(a: float) -> float:
-        x = np.array([ox + distance_m * math.cos(a), oy + distance_m * math.sin(a), height_m])
-        return float(cone_hx(x, m.origin_m, m.axis_m)[0])
-
-    for _ in range(8):
-        err = cone(az) - m.cone_angle_rad
-        if abs(err) < 1e-6:
-            return az
-        slope = (cone(az + 1e-4) - cone(az - 1e-4)) / 2e-4
-        if abs(slope) < 1e-3:
-            break
-        az -= max(-0.3, min(0.3, err / slope))
-    return az if abs(cone(az) - m.cone_angle_rad) < 0.01 else m.azimuth_rad
-
-
 def gate_threshold(probability: float, dof: int) -> float:
     """The chi-square quantile: d^2 below it holds ``probability`` of true pairs."""
     return float(chi2.ppf(probability, dof))
@@ -210,9 +180,33 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     face shares, if the caller has it: then the pre-gate and S are made per track, not per
     pair (the same quantities; rounding can differ in the last bit).
     """
-    n, m = len(positions_m), len(z)
+    return _spread(len(positions_m), len(z), _gated_pairs(positions_m, position_covs,
+                                                          origins_m, z, r, max_gate, geometry))
+
+
+GatedPairs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _spread(n: int, m: int, pairs: GatedPairs | None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``face_gating``'s three (N, M) arrays of its valid pairs' values, inf elsewhere."""
     out = np.empty((3, n, m))  # d2, cost, bearing d2
     out.fill(math.inf)
+    if pairs is not None:
+        ii, jj, vals, ok = pairs
+        if np.logical_and.reduce(ok):
+            out[:, ii, jj] = vals
+        else:
+            out[:, ii[ok], jj[ok]] = vals[:, ok]
+    return out[0], out[1], out[2]
+
+
+def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
+                 z: np.ndarray, r: np.ndarray, max_gate: float,
+                 geometry: TrackGeometry | None) -> GatedPairs | None:
+    """The pairs ``face_gating`` computes, before they are spread over its (N, M) arrays:
+    their track and face indices (row-major order), their d2, cost and bearing d2 (3, K)
+    and which of them are valid; None if none passes the azimuth pre-gate."""
     if geometry is not None:
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
@@ -222,10 +216,10 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
             daz = (daz + math.pi) % (2 * math.pi) - math.pi
         ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
         if ii.size == 0:
-            return out[0], out[1], out[2]
+            return None
         s = (hph[ii] + r[jj]).reshape(-1, 9)
         y = z[jj] - pred[ii]
-        return _pair_distances(out, ii, jj, s, y, wrap)
+        return _pair_distances(ii, jj, s, y, wrap)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
@@ -241,21 +235,20 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
                 + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
         ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
         if ii.size == 0:
-            return out[0], out[1], out[2]
+            return None
         d = positions_m[ii] - origins_m[jj]  # (K, 3)
         h, rxy, rng = offset_jacobians(d)
         s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
-    return _pair_distances(out, ii, jj, s, y)
+    return _pair_distances(ii, jj, s, y)
 
 
-def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarray,
-                    y: np.ndarray, wrap: bool = True
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray,
+                    wrap: bool = True) -> GatedPairs:
     """``face_gating``'s three values of the pairs (``ii``, ``jj``) with innovation
     covariances ``s`` (K, 9) and innovations ``y`` (K, 3; its angles wrapped here unless
-    ``wrap`` is False: none can need it), written into ``out`` (3, N, M)."""
+    ``wrap`` is False: none can need it), and which are valid."""
     with np.errstate(all="ignore"):
         if wrap:
             y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
@@ -273,11 +266,7 @@ def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarr
         # a finite cost has det S > 0 (its log is finite)
         ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
-    if np.logical_and.reduce(ok):
-        out[:, ii, jj] = vals
-    else:
-        out[:, ii[ok], jj[ok]] = vals[:, ok]
-    return out[0], out[1], out[2]
+    return ii, jj, vals, ok
 
 
 def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int]]:
@@ -356,8 +345,19 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
         geometry = None if geometry is None else geometry.take(direct)
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
-    d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
-                                       max(gates.face, gates.exclusion), geometry)
+    gated = _gated_pairs(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
+                         max(gates.face, gates.exclusion), geometry)
+    if gated is not None:  # the usual case first, on the pairs computed alone
+        ii, jj, vals, ok = gated
+        within = ok & (vals[0] <= gates.face)
+        at, faces_at = ii[within].tolist(), jj[within].tolist()  # (as assign's nonzero)
+        if len(faces_at) == len(faces) and len(set(at)) == len(at) == len(set(faces_at)):
+            # every face gates with one track, each track with at most one: assign takes all
+            owner = [0] * len(faces)
+            for i, j in zip(at, faces_at):
+                owner[j] = i
+            return [(tracks[i], m, "full", rj) for i, m, rj in zip(owner, faces, r)]
+    d2, cost, d2_bearing = _spread(len(tracks), len(faces), gated)
     pairs = {j: i for i, j in assign(d2, cost, gates.face)}
     if len(pairs) == len(faces):  # every face assigned (the usual case)
         return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]

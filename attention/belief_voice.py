@@ -9,11 +9,40 @@ import math
 
 import numpy as np
 
-from attention.association import front_bearing, side_of
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track, cone_hx
 from attention.voice import VoiceAttribution, visible
 from config.schema import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement
+
+
+def side_of(x: np.ndarray, m: SoundMeasurement) -> float:
+    """In front of the microphone pair (> 0) or behind it (< 0)."""
+    o, f = m.origin_m, m.forward_m
+    return (x[0] - o[0]) * f[0] + (x[1] - o[1]) * f[1]
+
+
+def front_bearing(m: SoundMeasurement, distance_m: float, height_m: float) -> float:
+    """The azimuth, near the front reading ``m.azimuth_rad``, at which a mouth
+    ``distance_m`` away (horizontally) at ``height_m`` lies on the measured cone. The front
+    reading assumes the mouth at microphone height; above it the same cone angle needs a
+    bearing further from the pair's broadside. A few Newton steps; the front reading if the
+    cone does not reach that height (beyond endfire)."""
+    az = m.azimuth_rad
+    ox, oy, _ = m.origin_m
+
+    def cone(a: float) -> float:
+        x = np.array([ox + distance_m * math.cos(a), oy + distance_m * math.sin(a), height_m])
+        return float(cone_hx(x, m.origin_m, m.axis_m)[0])
+
+    for _ in range(8):
+        err = cone(az) - m.cone_angle_rad
+        if abs(err) < 1e-6:
+            return az
+        slope = (cone(az + 1e-4) - cone(az - 1e-4)) / 2e-4
+        if abs(slope) < 1e-3:
+            break
+        az -= max(-0.3, min(0.3, err / slope))
+    return az if abs(cone(az) - m.cone_angle_rad) < 0.01 else m.azimuth_rad
 
 
 class VoiceSteps:

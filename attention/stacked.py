@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import repeat
 from operator import attrgetter, is_, itemgetter
 
 import numpy as np
@@ -35,7 +36,7 @@ Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
 # the per-track fields the stacked steps read, fetched over a crowd at C speed
 _T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
 _KF_X, _KF_P, _UNSEEN = attrgetter("kf.x"), attrgetter("kf.P"), attrgetter("unseen_speaker")
-_OWNER, _FACE, _KIND = itemgetter(0), itemgetter(1), itemgetter(2)
+_OWNER, _KIND = itemgetter(0), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
@@ -252,18 +253,28 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
     the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
     if the faces share an origin."""
+    n = len(tracks)
     owners = list(map(_OWNER, pairs))
-    if len(pairs) == len(tracks) >= STACKED_FROM and owners == tracks \
-            and list(map(_KIND, pairs)).count("full") == len(pairs) \
-            and not any(map(_UNSEEN, owners)):  # (list == compares Tracks by identity)
-        # the usual case: every track in order, each with a face's bearing and range
-        faces = list(map(_FACE, pairs))
-        if rows is None:
-            done = face_updates(x_all, p_all, faces, [pr[3] for pr in pairs], None, rows_out,
-                                geometry)
+    if len(pairs) == n >= STACKED_FROM and list(map(_KIND, pairs)).count("full") == n \
+            and None not in owners and not any(map(_UNSEEN, owners)):
+        # the usual case: every track has a face's bearing and range, taken in the tracks'
+        # order (list == and dict compare Tracks by identity)
+        order: Sequence[int] | None = None
+        if owners == list(tracks):
+            order = range(n)
         else:
-            done = face_updates(x_all, p_all, faces, (), rows, rows_out, geometry)
-        return dict(enumerate(done))
+            at = list(map(dict(zip(tracks, range(n))).get, owners, repeat(-1)))
+            if sorted(at) == list(range(n)):  # each track once
+                order = sorted(range(n), key=at.__getitem__)
+        if order is not None:
+            faces = [pairs[k][1] for k in order]
+            if rows is None:
+                done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in order], None,
+                                    rows_out, geometry)
+            else:
+                done = face_updates(x_all, p_all, faces, (), rows if type(order) is range
+                                    else rows[order], rows_out, geometry)
+            return dict(zip(order, done))
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
