@@ -277,13 +277,23 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     rows, cols = np.nonzero(ok)  # in row order
     if not len(rows):
         return []
-    rows_l, cols_l = rows.tolist(), cols.tolist()
-    if len(set(rows_l)) == len(rows_l) == len(set(cols_l)):
-        # no track or face in two gated pairs: the optimal assignment takes them all (any
-        # other has a forbidden pair more), in row order as linear_sum_assignment gives
-        return list(zip(rows_l, cols_l))
-    c = np.where(ok, cost, FORBIDDEN)
-    rows, cols = linear_sum_assignment(c)
+    found = _one_to_one(rows.tolist(), cols.tolist())
+    return _optimal(ok, cost) if found is None else found
+
+
+def _one_to_one(rows: list[int], cols: list[int]) -> list[tuple[int, int]] | None:
+    """The gated pairs (``rows``, ``cols``, in row order) if no track or face is in two: the
+    optimal assignment then takes them all (any other has a forbidden pair more), in row
+    order as linear_sum_assignment gives; else None."""
+    if len(set(rows)) == len(rows) == len(set(cols)):
+        return list(zip(rows, cols))
+    return None
+
+
+def _optimal(ok: np.ndarray, cost: np.ndarray) -> list[tuple[int, int]]:
+    """The pairs of least total cost among those ``ok`` (N, M): as many as can be, then the
+    cheapest (``linear_sum_assignment`` with the others ``FORBIDDEN``)."""
+    rows, cols = linear_sum_assignment(np.where(ok, cost, FORBIDDEN))
     keep = ok[rows, cols]
     return list(zip(rows[keep].tolist(), cols[keep].tolist()))
 
@@ -347,20 +357,19 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
     gated = _gated_pairs(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
                          max(gates.face, gates.exclusion), geometry)
-    if gated is not None:  # the usual case first, on the pairs computed alone
+    found: list[tuple[int, int]] | None = []
+    spread = None  # face_gating's (N, M) arrays, made only when needed
+    if gated is not None:  # assign's steps on the pairs computed alone
         ii, jj, vals, ok = gated
         within = ok & (vals[0] <= gates.face)
-        at, faces_at = ii[within].tolist(), jj[within].tolist()  # (as assign's nonzero)
-        if len(faces_at) == len(faces) and len(set(at)) == len(at) == len(set(faces_at)):
-            # every face gates with one track, each track with at most one: assign takes all
-            owner = [0] * len(faces)
-            for i, j in zip(at, faces_at):
-                owner[j] = i
-            return [(tracks[i], m, "full", rj) for i, m, rj in zip(owner, faces, r)]
-    d2, cost, d2_bearing = _spread(len(tracks), len(faces), gated)
-    pairs = {j: i for i, j in assign(d2, cost, gates.face)}
+        found = _one_to_one(ii[within].tolist(), jj[within].tolist())  # (in row order)
+        if found is None:  # a track or a face in two gated pairs
+            spread = _spread(len(tracks), len(faces), gated)
+            found = _optimal(spread[0] <= gates.face, spread[1])
+    pairs = {j: i for i, j in found}
     if len(pairs) == len(faces):  # every face assigned (the usual case)
         return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]
+    d2_bearing = (spread or _spread(len(tracks), len(faces), gated))[2]
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []

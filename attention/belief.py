@@ -53,7 +53,8 @@ from perception.measurements import FaceMeasurement, SoundMeasurement
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 STATUSES = ("tentative", "confirmed", "lost")
-_ID, _KF = attrgetter("id"), attrgetter("kf")  # of every track at once, at C speed
+# of every track (or face) at once, at C speed
+_ID, _KF, _CAMERA = attrgetter("id"), attrgetter("kf"), attrgetter("camera")
 
 
 @dataclass(frozen=True)
@@ -193,7 +194,7 @@ class Belief(LifeCycleSteps):
         pos = predicted = np.ascontiguousarray(x_all[:, :3])
         hit: set[int] = set()
         by_camera: dict[str, list[int]] = {}
-        cameras = [m.camera for m in valid]
+        cameras = list(map(_CAMERA, valid))
         if cameras and cameras.count(cameras[0]) == len(cameras):  # the usual case: one
             by_camera[cameras[0]] = list(range(len(cameras)))
         else:
@@ -220,9 +221,11 @@ class Belief(LifeCycleSteps):
                 for kf, xk, pk in zip(map(_KF, self._tracks), rows_out[2], rows_out[3]):
                     kf.x, kf.P = xk, pk  # (in order)
                 hit.update(map(_ID, self._tracks))
-                for tr, m, _, _ in pairs:
-                    if m.mouth_activity is not None:
-                        tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
+                mouths = [m.mouth_activity for _, m, _, _ in pairs]
+                if mouths.count(None) < len(mouths):
+                    for (tr, _, _, _), mouth in zip(pairs, mouths):
+                        if mouth is not None:
+                            tr.mouth_activity, tr.mouth_stamp_s = mouth, stamp_s
                 continue
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
