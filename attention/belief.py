@@ -43,7 +43,14 @@ from attention.association import Gates, associate_faces, face_position, valid_s
 from attention.belief_life import LifeCycleSteps
 from attention.face_batch import valid_faces
 from attention.face_geometry import shared_origin, track_geometry
-from attention.stacked import Rows, apply_face, camera_updates, predict_all, stack
+from attention.stacked import (
+    Rows,
+    apply_face,
+    camera_updates,
+    predict_all,
+    stack,
+    write_states,
+)
 from attention.track import MotionModel, Track, healthy
 from attention.visibility import CameraView, hidden_behind
 from attention.voice import VoiceAttribution, VoiceSettings
@@ -54,7 +61,7 @@ Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 STATUSES = ("tentative", "confirmed", "lost")
 # of every track (or face) at once, at C speed
-_ID, _KF, _CAMERA = attrgetter("id"), attrgetter("kf"), attrgetter("camera")
+_ID, _CAMERA = attrgetter("id"), attrgetter("camera")
 
 
 @dataclass(frozen=True)
@@ -174,11 +181,11 @@ class Belief(LifeCycleSteps):
         else:
             self._sound(*args)
 
-    def _advance(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+    def _advance(self, t_s: float, write: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
         """Predict every track to ``t_s``; their states and covariances stacked, if
-        ``predict_all`` gives them."""
+        ``predict_all`` gives them (then, with ``write`` False, not yet the tracks')."""
         self.t_s = t_s
-        return predict_all(self._tracks, t_s, self.model, self._rows)
+        return predict_all(self._tracks, t_s, self.model, self._rows, write)
 
     # --- faces -------------------------------------------------------------------------
 
@@ -188,9 +195,12 @@ class Belief(LifeCycleSteps):
         valid, face_rows = valid_faces(measurements)
         self.counts["rejected"] += len(measurements) - len(valid)
         self.counts["faces"] += len(valid)
-        stacked = self._advance(stamp_s)
+        # the prediction stays in x_all and p_all until a face update replaces it, or it is
+        # written to the tracks (unwritten) before anything reads them
+        stacked = self._advance(stamp_s, write=False)
         old = list(self._tracks)
         x_all, p_all = stacked if stacked is not None else stack(old)
+        unwritten = stacked is not None
         pos = predicted = np.ascontiguousarray(x_all[:, :3])
         hit: set[int] = set()
         by_camera: dict[str, list[int]] = {}
@@ -218,8 +228,8 @@ class Belief(LifeCycleSteps):
                                      geometry)
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
-                for kf, xk, pk in zip(map(_KF, self._tracks), rows_out[2], rows_out[3]):
-                    kf.x, kf.P = xk, pk  # (in order)
+                write_states(self._tracks, rows_out[2], rows_out[3])  # (in order)
+                unwritten = False
                 hit.update(map(_ID, self._tracks))
                 mouths = [m.mouth_activity for _, m, _, _ in pairs]
                 if mouths.count(None) < len(mouths):
@@ -227,6 +237,9 @@ class Belief(LifeCycleSteps):
                         if mouth is not None:
                             tr.mouth_activity, tr.mouth_stamp_s = mouth, stamp_s
                 continue
+            if unwritten:  # (the first camera's: no track made yet)
+                write_states(self._tracks, x_all, p_all)
+                unwritten = False
             for k, (tr, m, kind, r) in enumerate(pairs):
                 if tr is None:
                     if kind != "new":
@@ -254,6 +267,8 @@ class Belief(LifeCycleSteps):
                     continue
                 if m.mouth_activity is not None:
                     tr.mouth_activity, tr.mouth_stamp_s = m.mouth_activity, stamp_s
+        if unwritten:  # no faces
+            write_states(old, x_all, p_all)
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
         # track was hit, nobody needs it)
         seen = np.zeros(len(old), dtype=bool)

@@ -39,15 +39,19 @@ def valid_faces(faces: Sequence[FaceMeasurement]
     """The faces that pass ``valid_face`` and their ``face_arrays``: the same tests, on one
     array of the batch (one numpy call per test, not a dozen Python ones per face). Faces
     whose fields are not all numbers are judged one by one."""
+    fields: list = []  # the faces' 16 numbers each, in one flat list (one conversion)
+    add = fields.extend
     try:  # (the unpacking checks the origin's and the covariance's shapes)
-        a = np.array([(st, az, el, rg, ox, oy, oz, a00, a01, a02, a10, a11, a12, a20, a21, a22)
-                      for st, az, el, rg, (ox, oy, oz),
-                      ((a00, a01, a02), (a10, a11, a12), (a20, a21, a22)) in map(_FIELDS, faces)])
+        for st, az, el, rg, (ox, oy, oz), ((a00, a01, a02), (a10, a11, a12),
+                                           (a20, a21, a22)) in map(_FIELDS, faces):
+            add((st, az, el, rg, ox, oy, oz, a00, a01, a02, a10, a11, a12, a20, a21, a22))
+        flat = np.array(fields)
     except (TypeError, ValueError, OverflowError):
-        a = None
-    if a is None or a.dtype != np.float64 or a.shape != (len(faces), 16):
+        flat = None
+    if flat is None or flat.dtype != np.float64 or flat.shape != (16 * len(faces),):
         kept = [m for m in faces if valid_face(m)]
         return kept, face_arrays(kept)
+    a = flat.reshape(-1, 16)
     rng, c00, c11, c22 = a[:, 3], a[:, 7], a[:, 11], a[:, 15]
     with np.errstate(all="ignore"):
         ok = (np.logical_and.reduce((a > _LOW) & (a <= _HIGH), axis=1)

@@ -35,19 +35,22 @@ TWO_PI = 2.0 * math.pi
 Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
 # the per-track fields the stacked steps read, fetched over a crowd at C speed
 _T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
-_KF_X, _KF_P, _UNSEEN = attrgetter("kf.x"), attrgetter("kf.P"), attrgetter("unseen_speaker")
+_KF, _KF_X, _KF_P = attrgetter("kf"), attrgetter("kf.x"), attrgetter("kf.P")
+_UNSEEN = attrgetter("unseen_speaker")
 _OWNER, _KIND = itemgetter(0), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
-                rows: Rows | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+                rows: Rows | None = None, write: bool = True
+                ) -> tuple[np.ndarray, np.ndarray] | None:
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
     them were predicted together (the usual case), else None. ``rows``: stacked states and
     covariances and their row views (``face_updates``' ``rows_out``); where every track
     still holds exactly those views, in order, they are taken as they are, not stacked
-    again."""
+    again. ``write`` False: stacked states returned are not given to the tracks (only
+    their times are), for a caller that replaces them all or else ``write_states`` them."""
     if len(tracks) == 1:  # one person: the track's own prediction, the same floats
         tracks[0].predict_to(t_s, model)
         return None
@@ -66,6 +69,7 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
             if t_s - t0 > 0.0:
                 groups.setdefault((t_s - t0, t_s - seen > COAST_AFTER_S), []).append(tr)
     x = p = None
+    stacked = len(groups) == 1 and len(next(iter(groups.values()))) == len(tracks)
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
         if rows is not None and len(group) == len(rows[2]) \
@@ -77,13 +81,17 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
         p = f @ ps @ f.T + q
-        for tr, xi, pi in zip(group, x, p):  # (row views, as list(x) gives them)
-            kf = tr.kf
-            kf.x, kf.P = xi, pi
+        if write or not stacked:
+            write_states(group, x, p)
+        for tr in group:
             tr.t_s = t_s
-    if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
-        return x, p  # type: ignore[return-value]
-    return None
+    return (x, p) if stacked else None  # type: ignore[return-value]
+
+
+def write_states(tracks: Sequence[Track], x: np.ndarray, p: np.ndarray) -> None:
+    """Give each track its row of the stacked states (N, 6) and covariances (N, 6, 6)."""
+    for kf, xi, pi in zip(map(_KF, tracks), x, p):  # (row views, as list(x) gives them)
+        kf.x, kf.P = xi, pi
 
 
 def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
