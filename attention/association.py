@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -368,7 +369,8 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
             found = _optimal(spread[0] <= gates.face, spread[1])
     pairs = {j: i for i, j in found}
     if len(pairs) == len(faces):  # every face assigned (the usual case)
-        return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]
+        owners = map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces))))
+        return list(zip(owners, faces, repeat("full"), r))
     d2_bearing = (spread or _spread(len(tracks), len(faces), gated))[2]
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them

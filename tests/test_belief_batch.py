@@ -11,12 +11,18 @@ from scipy.optimize import linear_sum_assignment
 
 from attention.association import (
     FORBIDDEN,
+    RANGE_GATE_INFLATION,
+    Gates,
     assign,
+    associate_faces,
     face_arrays,
+    face_gating,
+    face_position,
     offset_jacobians,
     valid_face,
 )
 from attention.face_batch import valid_faces
+from attention.face_geometry import track_geometry
 from attention.stacked import face_updates, predict_all
 from attention.track import MotionModel, Track, face_jacobian
 from config import load_config
@@ -85,6 +91,39 @@ def test_assign_without_shared_pairs_is_linear_sum_assignment() -> None:
         rows, cols = linear_sum_assignment(np.where(ok, cost, FORBIDDEN))
         keep = ok[rows, cols]
         assert assign(d2, cost, 11.3) == list(zip(rows[keep].tolist(), cols[keep].tolist()))
+
+
+def test_association_from_the_gated_pairs_is_assign_on_the_gating() -> None:
+    """associate_faces assigns from the gated pairs alone, spreading them over (N, M) arrays
+    only for a conflict: the pairs assign gives on face_gating's arrays, either way."""
+    gates = Gates.at(SETTINGS.gate_probability)
+    rng = np.random.default_rng(8)
+    conflicts = 0
+    for _ in range(60):
+        n = int(rng.integers(2, 12))
+        az = np.sort(rng.uniform(-0.4, 0.4, n))  # some close enough to gate two ways
+        tracks = []
+        for k, a in enumerate(az):
+            pos, cov = face_position(face(float(a), 0.05, float(rng.uniform(1.5, 4.0))))
+            tracks.append(Track(k + 1, 1.0, pos, cov, MODEL.initial_velocity_cov, 5))
+        faces = [face(float(a + rng.normal(0.0, 0.01)), 0.05 + float(rng.normal(0.0, 0.01)),
+                      float(np.linalg.norm(tr.kf.x[:3] - (0.05, 0.0, 1.3))))
+                 for tr, a in zip(tracks, az) if rng.random() < 0.9]
+        x, p = np.array([tr.kf.x for tr in tracks]), np.array([tr.kf.P for tr in tracks])
+        rows = face_arrays(faces)
+        geometry = track_geometry(x, p, rows[0, 3:6].copy()) if faces else None
+        got = associate_faces(tracks, faces, gates, 5, x[:, :3].copy(), p[:, :3, :3], rows,
+                              geometry)
+        r_gate = rows[:, 6:].reshape(-1, 3, 3).copy()
+        r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
+        d2, cost, _ = face_gating(x[:, :3], p[:, :3, :3], rows[:, 3:6], rows[:, :3], r_gate,
+                                  max(gates.face, gates.exclusion), geometry)
+        ok = d2 <= gates.face
+        conflicts += bool(ok.sum(axis=0).max(initial=0) > 1 or ok.sum(axis=1).max() > 1)
+        want = {j: i for i, j in assign(d2, cost, gates.face)}
+        assert [k for k, (_, _, kind, _) in enumerate(got) if kind == "full"] == sorted(want)
+        assert all(got[j][0] is tracks[i] and got[j][1] is faces[j] for j, i in want.items())
+    assert 0 < conflicts < 60
 
 
 def test_prediction_from_the_last_stacked_update_is_the_restacked_one() -> None:

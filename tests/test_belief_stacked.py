@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from attention.association import face_position
-from attention.stacked import face_updates, healthy_all, predict_all
+from attention.stacked import face_updates, healthy_all, predict_all, write_states
 from attention.track import MotionModel, Track, healthy
 from config import load_config
 from perception.measurements import FaceMeasurement
@@ -138,3 +138,20 @@ def test_one_track_is_predicted_on_its_own_with_the_same_floats() -> None:
     ref.predict_to(0.3, MODEL)
     assert tr.t_s == 0.3 and np.array_equal(tr.kf.x, ref.kf.x)
     assert np.array_equal(tr.kf.P, ref.kf.P)
+
+
+def test_a_prediction_left_stacked_is_the_one_written() -> None:
+    tracks = crowd(12, 7)
+    for tr in tracks:  # one step length and motion: predicted together, stacked
+        tr.t_s, tr.last_seen_s = 0.0, 0.0
+    ref = copies(tracks)
+    before = [(tr.kf.x, tr.kf.P) for tr in tracks]
+    got = predict_all(tracks, 0.1, MODEL, write=False)
+    want = predict_all(ref, 0.1, MODEL)
+    assert got is not None and want is not None
+    assert all(tr.t_s == 0.1 and tr.kf.x is x and tr.kf.P is p
+               for tr, (x, p) in zip(tracks, before))  # only the times are the tracks'
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    write_states(tracks, *got)
+    for a, b in zip(tracks, ref):
+        assert np.array_equal(a.kf.x, b.kf.x) and np.array_equal(a.kf.P, b.kf.P)
