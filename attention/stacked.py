@@ -115,9 +115,10 @@ _VARIANCES = np.array([0, 4, 8, 9, 10, 11])
 
 # of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
 # a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
-# a[left] a[right], in pairs whose differences are those minors
+# a[left] a[right], in pairs whose differences are those minors; both gathered at once
 _LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
 _RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
+_FACTORS = np.concatenate([_LEFT, _RIGHT])
 _DIAGONAL = np.array([0, 4, 8])
 
 
@@ -125,12 +126,14 @@ def conditioned_minors(a: np.ndarray) -> np.ndarray:
     """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
     the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
     floats; the diagonal is not checked here)."""
-    products = (a[:, _LEFT] * a[:, _RIGHT]).reshape(-1, 4, 2)
-    minors = products[:, :, 0] - products[:, :, 1]  # leading 2x2, then the first row's
-    d01 = products[:, 0, 0]
+    factors = a[:, _FACTORS]
+    products = factors[:, :8] * factors[:, 8:]
+    minors = products[:, 0::2] - products[:, 1::2]  # leading 2x2, then the first row's
+    d01 = products[:, 0]
     t = a[:, :3] * minors[:, 1:]
-    return ((minors[:, 0] / d01 > MIN_CORRELATION_DET)
-            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8]) > MIN_CORRELATION_DET))
+    # both above the floor when the lesser is (a nan is carried through, and fails)
+    return np.minimum(minors[:, 0] / d01,
+                      (t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8])) > MIN_CORRELATION_DET
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
