@@ -57,7 +57,8 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
     groups: dict[tuple[float, bool], list[Track]] = {}
     times = list(map(_T_S, tracks))
     # Track.coasting; t_s - last_seen_s falls as last_seen_s grows (rounding is monotone),
-    # so every track coasts alike when the least and the most recently seen ones do
+    # so every track coasts alike when the least and the most recently seen ones do (a
+    # last sighting is a face's stamp, and the belief takes finite stamps only)
     last = list(map(_LAST_SEEN_S, tracks))
     coast_first = t_s - min(last, default=0.0) > COAST_AFTER_S
     if times and times.count(times[0]) == len(times) \
