@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
-from attention.track import Track, cone_hx, well_conditioned
+from attention.track import Track, well_conditioned
 
 if TYPE_CHECKING:
     from attention.face_geometry import TrackGeometry
@@ -123,36 +124,6 @@ def valid_sound(m: SoundMeasurement) -> bool:
         return False
 
 
-def side_of(x: np.ndarray, m: SoundMeasurement) -> float:
-    """In front of the microphone pair (> 0) or behind it (< 0)."""
-    o, f = m.origin_m, m.forward_m
-    return (x[0] - o[0]) * f[0] + (x[1] - o[1]) * f[1]
-
-
-def front_bearing(m: SoundMeasurement, distance_m: float, height_m: float) -> float:
-    """The azimuth, near the front reading ``m.azimuth_rad``, at which a mouth
-    ``distance_m`` away (horizontally) at ``height_m`` lies on the measured cone. The front
-    reading assumes the mouth at microphone height; above it the same cone angle needs a
-    bearing further from the pair's broadside. A few Newton steps; the front reading if the
-    cone does not reach that height (beyond endfire)."""
-    az = m.azimuth_rad
-    ox, oy, _ = m.origin_m
-
-    def cone(a: float) -> float:
-        x = np.array([ox + distance_m * math.cos(a), oy + distance_m * math.sin(a), height_m])
-        return float(cone_hx(x, m.origin_m, m.axis_m)[0])
-
-    for _ in range(8):
-        err = cone(az) - m.cone_angle_rad
-        if abs(err) < 1e-6:
-            return az
-        slope = (cone(az + 1e-4) - cone(az - 1e-4)) / 2e-4
-        if abs(slope) < 1e-3:
-            break
-        az -= max(-0.3, min(0.3, err / slope))
-    return az if abs(cone(az) - m.cone_angle_rad) < 0.01 else m.azimuth_rad
-
-
 def gate_threshold(probability: float, dof: int) -> float:
     """The chi-square quantile: d^2 below it holds ``probability`` of true pairs."""
     return float(chi2.ppf(probability, dof))
@@ -210,8 +181,33 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
     face shares, if the caller has it: then the pre-gate and S are made per track, not per
     pair (the same quantities; rounding can differ in the last bit).
     """
-    n, m = len(positions_m), len(z)
-    out = np.full((3, n, m), np.inf)  # d2, cost, bearing d2
+    return _spread(len(positions_m), len(z), _gated_pairs(positions_m, position_covs,
+                                                          origins_m, z, r, max_gate, geometry))
+
+
+GatedPairs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _spread(n: int, m: int, pairs: GatedPairs | None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``face_gating``'s three (N, M) arrays of its valid pairs' values, inf elsewhere."""
+    out = np.empty((3, n, m))  # d2, cost, bearing d2
+    out.fill(math.inf)
+    if pairs is not None:
+        ii, jj, vals, ok = pairs
+        if np.logical_and.reduce(ok):
+            out[:, ii, jj] = vals
+        else:
+            out[:, ii[ok], jj[ok]] = vals[:, ok]
+    return out[0], out[1], out[2]
+
+
+def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
+                 z: np.ndarray, r: np.ndarray, max_gate: float,
+                 geometry: TrackGeometry | None) -> GatedPairs | None:
+    """The pairs ``face_gating`` computes, before they are spread over its (N, M) arrays:
+    their track and face indices (row-major order), their d2, cost and bearing d2 (3, K)
+    and which of them are valid; None if none passes the azimuth pre-gate."""
     if geometry is not None:
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
@@ -221,10 +217,10 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
             daz = (daz + math.pi) % (2 * math.pi) - math.pi
         ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
         if ii.size == 0:
-            return out[0], out[1], out[2]
+            return None
         s = (hph[ii] + r[jj]).reshape(-1, 9)
         y = z[jj] - pred[ii]
-        return _pair_distances(out, ii, jj, s, y, wrap)
+        return _pair_distances(ii, jj, s, y, wrap)
     # Pre-gate on azimuth alone: any quadratic form y' S^-1 y >= y_az^2 / S_az,az (the
     # marginal), so pairs beyond the gate in azimuth cannot gate in any of the three.
     sx = positions_m[:, 0:1] - origins_m[None, :, 0]
@@ -240,21 +236,20 @@ def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: n
                 + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
         ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
         if ii.size == 0:
-            return out[0], out[1], out[2]
+            return None
         d = positions_m[ii] - origins_m[jj]  # (K, 3)
         h, rxy, rng = offset_jacobians(d)
         s = (h @ position_covs[ii] @ h.transpose(0, 2, 1) + r[jj]).reshape(-1, 9)
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
-    return _pair_distances(out, ii, jj, s, y)
+    return _pair_distances(ii, jj, s, y)
 
 
-def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarray,
-                    y: np.ndarray, wrap: bool = True
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray,
+                    wrap: bool = True) -> GatedPairs:
     """``face_gating``'s three values of the pairs (``ii``, ``jj``) with innovation
     covariances ``s`` (K, 9) and innovations ``y`` (K, 3; its angles wrapped here unless
-    ``wrap`` is False: none can need it), written into ``out`` (3, N, M)."""
+    ``wrap`` is False: none can need it), and which are valid."""
     with np.errstate(all="ignore"):
         if wrap:
             y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
@@ -266,17 +261,13 @@ def _pair_distances(out: np.ndarray, ii: np.ndarray, jj: np.ndarray, s: np.ndarr
         q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
         d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
-        d2_bearing = np.divide((q[:, _BEARING_Q] * s[:, _BEARING_S]) @ _BEARING_WEIGHTS,
-                               c[:, 2], out=vals[2])
+        bearing_terms = q[:, _BEARING_Q] * s[:, _BEARING_S]
+        d2_bearing = np.divide(bearing_terms @ _BEARING_WEIGHTS, c[:, 2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
         ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
-    if np.logical_and.reduce(ok):
-        out[:, ii, jj] = vals
-    else:
-        out[:, ii[ok], jj[ok]] = vals[:, ok]
-    return out[0], out[1], out[2]
+    return ii, jj, vals, ok
 
 
 def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int]]:
@@ -284,16 +275,26 @@ def assign(d2: np.ndarray, cost: np.ndarray, gate: float) -> list[tuple[int, int
     if d2.size == 0:
         return []
     ok = d2 <= gate
-    if not np.logical_or.reduce(ok, axis=None):
+    rows, cols = np.nonzero(ok)  # in row order
+    if not len(rows):
         return []
-    per_face, per_track = np.add.reduce(ok, axis=0), np.add.reduce(ok, axis=1)
-    if np.maximum.reduce(per_face) <= 1 and np.maximum.reduce(per_track) <= 1:
-        # no track or face in two gated pairs: the optimal assignment takes them all (any
-        # other has a forbidden pair more), in row order as linear_sum_assignment gives
-        rows, cols = np.nonzero(ok)
-        return list(zip(rows.tolist(), cols.tolist()))
-    c = np.where(ok, cost, FORBIDDEN)
-    rows, cols = linear_sum_assignment(c)
+    found = _one_to_one(rows.tolist(), cols.tolist())
+    return _optimal(ok, cost) if found is None else found
+
+
+def _one_to_one(rows: list[int], cols: list[int]) -> list[tuple[int, int]] | None:
+    """The gated pairs (``rows``, ``cols``, in row order) if no track or face is in two: the
+    optimal assignment then takes them all (any other has a forbidden pair more), in row
+    order as linear_sum_assignment gives; else None."""
+    if len(set(rows)) == len(rows) == len(set(cols)):
+        return list(zip(rows, cols))
+    return None
+
+
+def _optimal(ok: np.ndarray, cost: np.ndarray) -> list[tuple[int, int]]:
+    """The pairs of least total cost among those ``ok`` (N, M): as many as can be, then the
+    cheapest (``linear_sum_assignment`` with the others ``FORBIDDEN``)."""
+    rows, cols = linear_sum_assignment(np.where(ok, cost, FORBIDDEN))
     keep = ok[rows, cols]
     return list(zip(rows[keep].tolist(), cols[keep].tolist()))
 
@@ -355,11 +356,22 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
         geometry = None if geometry is None else geometry.take(direct)
     r_gate = r.copy()
     r_gate[:, 2, 2] *= RANGE_GATE_INFLATION
-    d2, cost, d2_bearing = face_gating(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
-                                       max(gates.face, gates.exclusion), geometry)
-    pairs = {j: i for i, j in assign(d2, cost, gates.face)}
+    gated = _gated_pairs(positions, cov, rows[:, 3:6], rows[:, :3], r_gate,
+                         max(gates.face, gates.exclusion), geometry)
+    found: list[tuple[int, int]] | None = []
+    spread = None  # face_gating's (N, M) arrays, made only when needed
+    if gated is not None:  # assign's steps on the pairs computed alone
+        ii, jj, vals, ok = gated
+        within = ok & (vals[0] <= gates.face)
+        found = _one_to_one(ii[within].tolist(), jj[within].tolist())  # (in row order)
+        if found is None:  # a track or a face in two gated pairs
+            spread = _spread(len(tracks), len(faces), gated)
+            found = _optimal(spread[0] <= gates.face, spread[1])
+    pairs = {j: i for i, j in found}
     if len(pairs) == len(faces):  # every face assigned (the usual case)
-        return [(tracks[pairs[j]], m, "full", rj) for j, (m, rj) in enumerate(zip(faces, r))]
+        owners = map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces))))
+        return list(zip(owners, faces, repeat("full"), r))
+    d2_bearing = (spread or _spread(len(tracks), len(faces), gated))[2]
     taken = set(pairs.values())
     current = None  # the tracks seen in this or the last batch, once a face needs them
     out: list[Pairing] = []

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import repeat
+from operator import attrgetter, is_, itemgetter
 
 import numpy as np
 
@@ -31,48 +33,66 @@ TWO_PI = 2.0 * math.pi
 
 
 Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
+# the per-track fields the stacked steps read, fetched over a crowd at C speed
+_T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
+_KF, _KF_X, _KF_P = attrgetter("kf"), attrgetter("kf.x"), attrgetter("kf.P")
+_UNSEEN = attrgetter("unseen_speaker")
+_OWNER, _KIND = itemgetter(0), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
-                rows: Rows | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+                rows: Rows | None = None, write: bool = True
+                ) -> tuple[np.ndarray, np.ndarray] | None:
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
     them were predicted together (the usual case), else None. ``rows``: stacked states and
     covariances and their row views (``face_updates``' ``rows_out``); where every track
     still holds exactly those views, in order, they are taken as they are, not stacked
-    again."""
+    again. ``write`` False: stacked states returned are not given to the tracks (only
+    their times are), for a caller that replaces them all or else ``write_states`` them."""
     if len(tracks) == 1:  # one person: the track's own prediction, the same floats
         tracks[0].predict_to(t_s, model)
         return None
     groups: dict[tuple[float, bool], list[Track]] = {}
-    times = [tr.t_s for tr in tracks]
-    coasting = [t_s - tr.last_seen_s > COAST_AFTER_S for tr in tracks]  # Track.coasting
+    times = list(map(_T_S, tracks))
+    # Track.coasting; t_s - last_seen_s falls as last_seen_s grows (rounding is monotone),
+    # so every track coasts alike when the least and the most recently seen ones do (a
+    # last sighting is a face's stamp, and the belief takes finite stamps only)
+    last = list(map(_LAST_SEEN_S, tracks))
+    coast_first = t_s - min(last, default=0.0) > COAST_AFTER_S
     if times and times.count(times[0]) == len(times) \
-            and coasting.count(coasting[0]) == len(coasting):  # the usual case: one group
+            and coast_first == (t_s - max(last) > COAST_AFTER_S):  # the usual case: one group
         if t_s - times[0] > 0.0:
-            groups[t_s - times[0], coasting[0]] = list(tracks)
+            groups[t_s - times[0], coast_first] = list(tracks)
     else:
-        for tr, t0, coast in zip(tracks, times, coasting):
+        for tr, t0, seen in zip(tracks, times, last):
             if t_s - t0 > 0.0:
-                groups.setdefault((t_s - t0, coast), []).append(tr)
+                groups.setdefault((t_s - t0, t_s - seen > COAST_AFTER_S), []).append(tr)
     x = p = None
+    stacked = len(groups) == 1 and len(next(iter(groups.values()))) == len(tracks)
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
-        if rows is not None and len(group) == len(rows[2]) and all(
-                tr.kf.x is a and tr.kf.P is b for tr, a, b in zip(group, rows[2], rows[3])):
+        if rows is not None and len(group) == len(rows[2]) \
+                and all(map(is_, map(_KF_X, group), rows[2])) \
+                and all(map(is_, map(_KF_P, group), rows[3])):
             xs, ps = rows[0], rows[1]
         else:
             xs = np.array([tr.kf.x for tr in group])
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
         p = f @ ps @ f.T + q
-        for tr, xi, pi in zip(group, list(x), list(p)):
-            tr.kf.x, tr.kf.P = xi, pi
+        if write or not stacked:
+            write_states(group, x, p)
+        for tr in group:
             tr.t_s = t_s
-    if len(groups) == 1 and len(x) == len(tracks):  # type: ignore[arg-type]
-        return x, p  # type: ignore[return-value]
-    return None
+    return (x, p) if stacked else None  # type: ignore[return-value]
+
+
+def write_states(tracks: Sequence[Track], x: np.ndarray, p: np.ndarray) -> None:
+    """Give each track its row of the stacked states (N, 6) and covariances (N, 6, 6)."""
+    for kf, xi, pi in zip(map(_KF, tracks), x, p):  # (row views, as list(x) gives them)
+        kf.x, kf.P = xi, pi
 
 
 def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -84,7 +104,8 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
-                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0) & conditioned_minors(a))
+                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0)
+                & conditioned_minors(a))
 
 
 # of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
@@ -95,9 +116,10 @@ _VARIANCES = np.array([0, 4, 8, 9, 10, 11])
 
 # of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
 # a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
-# a[left] a[right], in pairs whose differences are those minors
+# a[left] a[right], in pairs whose differences are those minors; both gathered at once
 _LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
 _RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
+_FACTORS = np.concatenate([_LEFT, _RIGHT])
 _DIAGONAL = np.array([0, 4, 8])
 
 
@@ -105,12 +127,14 @@ def conditioned_minors(a: np.ndarray) -> np.ndarray:
     """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
     the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
     floats; the diagonal is not checked here)."""
-    products = (a[:, _LEFT] * a[:, _RIGHT]).reshape(-1, 4, 2)
-    minors = products[:, :, 0] - products[:, :, 1]  # leading 2x2, then the first row's
-    d01 = products[:, 0, 0]
+    factors = a[:, _FACTORS]
+    products = factors[:, :8] * factors[:, 8:]
+    minors = products[:, 0::2] - products[:, 1::2]  # leading 2x2, then the first row's
+    d01 = products[:, 0]
     t = a[:, :3] * minors[:, 1:]
-    return ((minors[:, 0] / d01 > MIN_CORRELATION_DET)
-            & ((t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8]) > MIN_CORRELATION_DET))
+    # both above the floor when the lesser is (a nan is carried through, and fails)
+    return np.minimum(minors[:, 0] / d01,
+                      (t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8])) > MIN_CORRELATION_DET
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
@@ -162,8 +186,11 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         y_all = rows[:, :3] - hx_all
         if geometry.may_wrap(rows[:, 0]):
             y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
-        linear = np.maximum.reduce(np.abs(y_all[:, :2]), axis=1) <= LINEAR_BEARING_RAD
-    if np.logical_and.reduce(linear):
+        off = np.abs(y_all[:, :2])
+        # None: all linear, as the largest is (a nan is carried through the max, and fails)
+        linear = None if len(off) and np.maximum.reduce(off, axis=None) <= LINEAR_BEARING_RAD \
+            else np.maximum.reduce(off, axis=1) <= LINEAR_BEARING_RAD
+    if linear is None or np.logical_and.reduce(linear):
         idx: list[int] = list(range(len(faces)))
         x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
     else:
@@ -238,6 +265,28 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
     the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
     if the faces share an origin."""
+    n = len(tracks)
+    owners = list(map(_OWNER, pairs))
+    if len(pairs) == n >= STACKED_FROM and list(map(_KIND, pairs)).count("full") == n \
+            and None not in owners and not any(map(_UNSEEN, owners)):
+        # the usual case: every track has a face's bearing and range, taken in the tracks'
+        # order (list == and dict compare Tracks by identity)
+        order: Sequence[int] | None = None
+        if owners == list(tracks):
+            order = range(n)
+        else:
+            at = list(map(dict(zip(tracks, range(n))).get, owners, repeat(-1)))
+            if sorted(at) == list(range(n)):  # each track once
+                order = sorted(range(n), key=at.__getitem__)
+        if order is not None:
+            faces = [pairs[k][1] for k in order]
+            if rows is None:
+                done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in order], None,
+                                    rows_out, geometry)
+            else:
+                done = face_updates(x_all, p_all, faces, (), rows if type(order) is range
+                                    else rows[order], rows_out, geometry)
+            return dict(zip(order, done))
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
     if len(full) < STACKED_FROM:
