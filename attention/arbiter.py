@@ -210,21 +210,33 @@ class Arbiter:
 
     def _floor(self, t_s: float, people: dict[int, PersonLike]) -> PersonLike | None:
         """Who has the floor: among the speaking people (those heard within ``VOICING_S``
-        first: the visible ones if any, an unseen voice only if none), the one whose speech
-        began last, counted once it has lasted ``speaker_confirm_s``; the focus keeps it
-        unless another began later."""
+        first, and of them those whose speech has lasted ``speaker_confirm_s``; then the
+        visible ones if any, an unseen voice only if none), the one whose speech began last,
+        counted once it has lasted ``speaker_confirm_s``; the focus keeps it unless another
+        began later. A visible face marked speaking for a few blocks (by its mouth, say) does
+        not take the floor from a voice that has lasted."""
         speakers = [q for q in people.values() if q.speaking]
         if not speakers:
             return None
+
+        def lasted(q: PersonLike) -> bool:
+            """Speech that has lasted the confirm time (a person known to speak but with no
+            times counts as lasted)."""
+            if not math.isfinite(q.last_voice_s):
+                return True
+            return q.last_voice_s - q.voice_onset_s + STAMP_TOLERANCE_S \
+                >= self.p.speaker_confirm_s
+
         # heard just now; a person known to speak but with no times counts as heard now
         voicing = [q for q in speakers
                    if not math.isfinite(q.last_voice_s) or t_s - q.last_voice_s <= VOICING_S]
-        pool = ([q for q in voicing if not q.unseen_speaker] or voicing
+        settled = [q for q in voicing if lasted(q)]
+        pool = ([q for q in settled if not q.unseen_speaker] or settled
+                or [q for q in voicing if not q.unseen_speaker] or voicing
                 or [q for q in speakers if not q.unseen_speaker] or speakers)
 
         def onset(q: PersonLike) -> float:
-            lasted = q.last_voice_s - q.voice_onset_s + STAMP_TOLERANCE_S
-            established = lasted >= self.p.speaker_confirm_s
+            established = math.isfinite(q.last_voice_s) and lasted(q)
             return q.voice_onset_s if established else -math.inf
 
         latest = max(pool, key=lambda q: (onset(q), self.importance(q, t_s)))

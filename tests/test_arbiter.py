@@ -211,6 +211,24 @@ def test_an_unseen_voice_has_the_floor_only_while_no_visible_person_speaks() -> 
     assert steps[-1][1].gaze.track_id == 1 and steps[-1][1].gaze.reason == "speaking"
 
 
+def test_a_few_blocks_on_a_visible_face_do_not_take_the_floor_from_a_voice_that_lasted(
+) -> None:
+    """An unseen voice has spoken for a second; a visible face is marked speaking for 40 ms
+    (its mouth, say, or a stray block): the gaze stays with the voice. Once the face's
+    speech has lasted the confirm time, the visible speaker comes first."""
+    arb = arbiter(glance_after_s=100.0)
+    voice = Person(9, (0.5, 2.0, 1.6), status="tentative", first_seen_s=0.0, last_seen_s=-1.0,
+                   unseen_speaker=True)
+    confirm = arb.p.speaker_confirm_s
+    run(arb, lambda t: [A, talking(voice, 0.0, t)], 0.0, 1.0)
+    blip = replace(A, speaking=True, voice_onset_s=1.0, last_voice_s=1.04)
+    steps = run(arb, lambda t: [blip, talking(voice, 0.0, t)], 1.04, 1.3)
+    assert all(d.gaze.track_id == 9 for _, d in steps)
+    steps = run(arb, lambda t: [talking(A, 1.3, t), talking(voice, 0.0, t)], 1.3, 1.8)
+    taken = next(t for t, d in steps if d.gaze.track_id == 1)
+    assert taken >= 1.3 + confirm - 1e-9 and steps[-1][1].gaze.reason == "speaking"
+
+
 def test_a_new_speaker_takes_the_gaze_at_once() -> None:
     """B starts to speak while A still talks: once B's speech has lasted
     ``speaker_confirm_s`` the gaze goes to B, with no dwell; a blip shorter than that does
