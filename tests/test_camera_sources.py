@@ -33,7 +33,9 @@ def test_parse_device() -> None:
 
 
 def test_capture_thread_stamps_and_keeps_only_the_newest(tmp_path: Path) -> None:
-    video = write_video(tmp_path / "v.avi", frames=60)
+    # the file plays at its own rate, as a camera delivers: at 100 fps its 60 frames take
+    # 0.6 s, not the 2.4 s of 25 fps, and the 0.3 s nap below still spans some 30 of them
+    video = write_video(tmp_path / "v.avi", frames=60, fps=100.0)
     src = VideoCaptureSource("wide", str(video), MonotonicClock())
     with src:
         time.sleep(0.3)  # a slow consumer: capture runs on without it

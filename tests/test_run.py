@@ -3,6 +3,8 @@ the board emulator behind a real pty."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -23,10 +25,23 @@ def robotinho(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
                           text=True, timeout=timeout, cwd=ROOT)
 
 
+def in_this_process(*args: str) -> subprocess.CompletedProcess:
+    """``robotinho ARGS`` run by ``main`` in this process, its output captured as a child's
+    would be: what the robot does matters here, not the process, and this one has already
+    imported what a child would spend a second or two importing before its first cycle."""
+    from app.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(list(args))
+    return subprocess.CompletedProcess(["robotinho", *args], status, out.getvalue(),
+                                       err.getvalue())
+
+
 @pytest.fixture(scope="module")
 def live_run(media, tmp_path_factory) -> dict:  # noqa: F811
-    """One ``run --record LOG --config FILE`` of 3 s on the files and the emulator, checked by
-    the tests below: its output, the emulator at the end and the log."""
+    """One ``run --record LOG --config FILE`` of 3 s on the files and the emulator (in this
+    process), checked by the tests below: its output, the emulator at the end and the log."""
     d = tmp_path_factory.mktemp("live")
     user = d / "mine.yaml"
     user.write_text("attention:\n  arbiter:\n    explain_every_s: 1.0\n")
@@ -34,9 +49,9 @@ def live_run(media, tmp_path_factory) -> dict:  # noqa: F811
     table = ActuatorTable.from_config(cfg)
     log = d / "live.mcap"
     with BoardEmulator(table, cfg.control_period_s) as emu:
-        proc = robotinho("run", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
-                         str(media["audio"]), "--port", emu.port, "--duration", "3",
-                         "--record", str(log), "--config", str(user))
+        proc = in_this_process("run", "--wide", str(media["wide"]), "--no-narrow",
+                               "--audio-file", str(media["audio"]), "--port", emu.port,
+                               "--duration", "3", "--record", str(log), "--config", str(user))
         positions, _, relaxed, _ = emu.snapshot()
         applied = emu.commands_applied
     return {"proc": proc, "cfg": cfg, "table": table, "log": log, "positions": positions,
@@ -77,9 +92,9 @@ def test_record_then_replay(media, tmp_path: Path, capsys) -> None:  # noqa: F81
     table = ActuatorTable.from_config(cfg)
     log = tmp_path / "live.mcap"
     with BoardEmulator(table, cfg.control_period_s) as emu:
-        proc = robotinho("record", "--wide", str(media["wide"]), "--no-narrow", "--audio-file",
-                         str(media["audio"]), "--port", emu.port, "--duration", "2.5",
-                         "--out", str(log))
+        proc = in_this_process("record", "--wide", str(media["wide"]), "--no-narrow",
+                               "--audio-file", str(media["audio"]), "--port", emu.port,
+                               "--duration", "2.5", "--out", str(log))
         positions, _, _, _ = emu.snapshot()
     assert proc.returncode == 0, proc.stderr
     assert f"recorded to {log}" in proc.stdout
