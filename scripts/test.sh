@@ -23,8 +23,11 @@ else
   # The tests that keep wall-clock time (devices, processes, signals) run alone, so no other
   # test takes their CPU; then the rest run on every core (pytest-xdist), each file's tests in
   # one worker so a module's fixture runs once.
+  # The realtime phase collects only the files that mark a test realtime: importing the other
+  # test modules would cost it 2 s of collection for no test.
   rc=0
-  .venv/bin/python -m pytest -q -m realtime || rc=$?
+  mapfile -t timed < <(grep -l 'mark\.realtime' tests/test_*.py)
+  .venv/bin/python -m pytest -q -m realtime "${timed[@]}" || rc=$?
   .venv/bin/python -m pytest -q -m "not realtime" -n auto --dist loadfile || rc=$?
   exit "$rc"
 fi

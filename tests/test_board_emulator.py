@@ -187,9 +187,11 @@ def test_gaze_controller_drives_the_emulator_at_12_ms(cfg: RobotConfig) -> None:
     drive = GazeDrive(cfg, lambda t: target)
     with BoardEmulator(TABLE, PERIOD) as emu:
         loop = ControlLoop(link_to(emu.port), TABLE, MonotonicClock(), PERIOD, controller=drive)
-        stats = loop.run(cycles=400, shutdown=False)
+        # 3 s of 12 ms cycles: the chain has turned and settles (the gaze error 0.05 rad
+        # here, against 0.03 after 4.8 s; the bound is 0.1)
+        stats = loop.run(cycles=250, shutdown=False)
         positions, targets, relaxed, _ = emu.snapshot()
-    assert stats.cycles == 400 and not relaxed
+    assert stats.cycles == 250 and not relaxed
     for name in ("eye_yaw_left", "neck_yaw", "spine_yaw"):
         k = TABLE.index(name)
         assert positions[k] > 0.05  # every level of the yaw chain turned left
