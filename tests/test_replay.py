@@ -19,8 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("skimage")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def media(tmp_path_factory) -> dict[str, Path]:
+    """A 3 s video of a person standing still and a stereo WAV of speech from the left: the
+    cameras and microphone of the replay, ``run`` and ROS 2 tests, which only read them. Made
+    once a session (once a pytest-xdist worker), not once for each of the modules using it."""
     d = tmp_path_factory.mktemp("media")
     video = d / "wide.avi"
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (765, 582))
