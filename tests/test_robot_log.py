@@ -256,7 +256,7 @@ while True:
 """
 
 
-@pytest.mark.realtime  # a writer at 50 Hz killed after 1.5 s of wall time
+@pytest.mark.realtime  # a writer at 50 Hz killed after 1 s of wall time
 def test_sigkilled_writer_leaves_a_replayable_prefix(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], cwd=ROOT,
@@ -264,7 +264,9 @@ def test_sigkilled_writer_leaves_a_replayable_prefix(tmp_path: Path) -> None:
     try:
         first = child.stdout.readline()  # imports done, the loop runs
         assert first, "the writer child did not start"
-        time.sleep(1.5)
+        # 1 s, some 50 records: the 0.5 s of loss the bounds below allow is then both the
+        # half of what was written and the "at most one chunk plus scheduling"
+        time.sleep(1.0)
         os.kill(child.pid, signal.SIGKILL)
         rest, _ = child.communicate(timeout=10)
     finally:

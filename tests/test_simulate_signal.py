@@ -51,8 +51,10 @@ def test_signal_stops_simulate_cleanly(tmp_path: Path, sig: signal.Signals, stat
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             preexec_fn=as_from_a_terminal)
     try:
-        deadline = time.monotonic() + 25.0  # a few simulated seconds of images in the log
-        while (not log.exists() or log.stat().st_size < 4_000_000) and proc.poll() is None:
+        # a simulated second of images in the log (2 MB): anna speaks from 0.5 s and the
+        # head has left neutral within 0.2 s, so the signal stops a robot that moved
+        deadline = time.monotonic() + 25.0
+        while (not log.exists() or log.stat().st_size < 2_000_000) and proc.poll() is None:
             assert time.monotonic() < deadline, "the log did not grow"
             time.sleep(0.05)
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
