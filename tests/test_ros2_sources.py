@@ -21,6 +21,8 @@ import cv2  # noqa: E402
 
 from tests.ros2_sender import AUDIO_TOPIC, IMAGE_TOPICS, TONES, bgr_image  # noqa: E402
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -56,7 +58,6 @@ def test_the_image_type_by_the_publisher_or_the_suffix_rule() -> None:
     assert image_type("/cam/image_raw", ["sensor_msgs/msg/Imu"]) == "sensor_msgs/msg/Imu"
 
 
-@pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 def test_cameras_from_raw_image_topics_of_another_process() -> None:
     from app.ros2.dds import Node
     from app.ros2.sources import TopicCamera
@@ -92,7 +93,6 @@ def test_cameras_from_raw_image_topics_of_another_process() -> None:
     assert all(f.camera == enc for enc, f in frames.items())
 
 
-@pytest.mark.realtime  # wall-clock timing: scripts/test.sh runs these alone
 @pytest.mark.parametrize("kind", ["ros-drivers", "newer"])
 def test_the_microphone_from_an_audio_topic_of_another_process(kind: str) -> None:
     from app.ros2.dds import Node
@@ -139,9 +139,6 @@ def test_the_microphone_from_an_audio_topic_of_another_process(kind: str) -> Non
         assert np.sqrt(np.mean(x[:, ch] ** 2)) == pytest.approx(amp / np.sqrt(2), rel=0.05)
 
 
-# Not realtime: nobody publishes, so the sensors wait out their discovery timeouts (1 s for
-# the camera, 5 s for the microphone) in full; a loaded CPU cannot make a publisher appear,
-# so this runs with the rest, in parallel, rather than 6 s alone.
 def test_open_sensors_takes_ros2_devices_and_names_a_silent_audio_topic() -> None:
     import argparse
 

@@ -48,8 +48,7 @@ def test_a_rate_that_is_not_positive_is_one_line() -> None:
     assert proc.stderr.strip().splitlines() == ["error: --rate must be positive, got 0"]
 
 
-# Not realtime: the wall time has a lower bound only (the run is held to the world's time),
-# which a loaded CPU can only lengthen, so it runs with the rest, in parallel.
+@pytest.mark.realtime  # a lower bound on the wall time: the run is held to the world's time
 def test_a_paced_run_takes_the_world_time_and_gives_the_same_summary(tmp_path: Path,
                                                                      capsys) -> None:
     """In this process (the pace is the command's, not the process's): 2 s of world as fast
