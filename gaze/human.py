@@ -616,7 +616,7 @@ def profile_yaml(c: Candidate, cost_value: float, paper_cost: float) -> str:
         "# Human-like gaze profile for Robotinho: the paper's controller (Eq. 1-5) with its\n"
         "# parameters fitted to published human/monkey eye-head-torso relations\n"
         "# (docs/human_gaze.md) by `robotinho experiment human --fit`, within the servos' top\n"
-        "# speeds. Use: robotinho --config config/profiles/human_like.yaml ...\n"
+        "# speeds. Use: robotinho simulate --config config/profiles/human_like.yaml\n"
         f"# fit cost {cost_value:.3f} (the paper's profile: {paper_cost:.3f}); lower is nearer.\n"
         "gaze:\n"
         f"  a: {c.a:g}\n"
