@@ -7,6 +7,7 @@ import argparse
 import ctypes
 import gc
 import json
+import os
 import resource
 import signal
 import sys
@@ -193,8 +194,10 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         sinks.append(ros2_sink(cfg, node, live=False))
     progress = Progress(sys.stderr.isatty(), total_s=duration)
     pace = view.pacer(args)
+    # each camera drawn and detected on its own process where there are cores for them
     sim = Simulation(cfg, world, seed, progress=progress if pace is None else
-                     _paced(progress, pace), sinks=sinks)
+                     _paced(progress, pace), sinks=sinks,
+                     processes=len(os.sched_getaffinity(0)) > 1)
     stopped_by: list[signal.Signals] = []
 
     def on_signal(signum: int, _frame: object) -> None:

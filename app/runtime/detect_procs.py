@@ -73,13 +73,14 @@ class Motion:
         return self._turns[camera].step(rotation)
 
 
-class _Worker:
-    """One process and the thread that hands its answers to the futures, in order."""
+class Worker:
+    """One process running ``target(conn, *args)`` and the thread that hands its answers
+    to the futures, in order: ("ready", None) first, then ("ok", value), ("bad", message)
+    or ("error", exception) per job (``app.runtime.proc_worker``)."""
 
-    def __init__(self, ctx: Any, cfg: RobotConfig, cameras: list[str]) -> None:
+    def __init__(self, ctx: Any, name: str, target: Any, args: tuple) -> None:
         self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=serve, args=(child, cfg, cameras), daemon=True,
-                                   name="detect-" + "-".join(cameras))
+        self.process = ctx.Process(target=target, args=(child, *args), daemon=True, name=name)
         self.process.start()
         child.close()
         self.pending: deque[Future] = deque()
@@ -150,13 +151,13 @@ class DetectorProcesses:
         n = max(1, min(workers, len(names)))
         groups = [names[i::n] for i in range(n)] + ([[]] if audio else [])
         ctx = mp.get_context("spawn")  # no fork of a process with threads running
-        self._workers: list[_Worker] = []
-        self._by_camera: dict[str, _Worker] = {}
+        self._workers: list[Worker] = []
+        self._by_camera: dict[str, Worker] = {}
         self._blocks: list[tuple[np.ndarray, _Batched]] = []  # audio not sent yet
         self._blocks_lock = threading.Lock()
         try:
             for group in groups:
-                worker = _Worker(ctx, cfg, group)
+                worker = Worker(ctx, "detect-" + "-".join(group), serve, (cfg, group))
                 self._workers.append(worker)
                 self._by_camera.update({name: worker for name in group})
             for worker in self._workers:  # a model that does not load fails here
