@@ -46,14 +46,16 @@ def _frame_file(height_px: int, width_px: int, channels: int) -> str:
 class CameraProcesses:
     """One process per camera of ``cfg``: ``submit`` a frame's pose, people, draws, hints and
     rotation, get its faces and mouth scores; ``image`` then gives the frame itself (with
-    ``images``). ``every``: each camera's whole-frame cadence (``RegionDetector``)."""
+    ``images``). ``every``: each camera's whole-frame cadence (``RegionDetector``). The
+    processes start at once; ``wait_ready`` before the first frame."""
 
     def __init__(self, cfg: RobotConfig, every: dict[str, int], images: bool) -> None:
         ctx = mp.get_context("spawn")  # no fork of a process with threads running
         self._workers: dict[str, Worker] = {}
         self._frames: dict[str, np.ndarray] = {}
         self._pending: dict[str, Future] = {}
-        paths = []
+        self._paths: list[str] = []
+        paths = self._paths
         try:
             for cam in cfg.cameras:
                 path = None
@@ -64,14 +66,20 @@ class CameraProcesses:
                     self._frames[cam.name] = np.memmap(path, np.uint8, "r+", shape=shape)
                 self._workers[cam.name] = Worker(ctx, f"camera-{cam.name}", serve_camera,
                                                  (cfg, cam.name, every[cam.name], path))
-            for worker in self._workers.values():  # a model that does not load fails here
-                worker.ready.result()
         except BaseException:
             self.close()
             raise
+
+    def wait_ready(self) -> None:
+        """Wait until every process has started (they start while the caller goes on);
+        raises what stopped one, e.g. a model that does not load."""
+        try:
+            for worker in self._workers.values():
+                worker.ready.result()
         finally:
-            for path in paths:  # both sides have it mapped: nothing is left behind
+            for path in self._paths:  # both sides have it mapped: nothing is left behind
                 os.unlink(path)
+            self._paths = []
 
     def submit(self, camera: str, stamp_s: float, pose: Any, people: Sequence[Any],
                draws: Any, hints: list, motion: np.ndarray | None) -> Future[Result]:
@@ -90,8 +98,9 @@ class CameraProcesses:
     def close(self) -> None:
         for worker in self._workers.values():
             worker.close()
-        self._workers = {}
-        self._frames = {}
+        for path in self._paths:
+            os.unlink(path)
+        self._workers, self._frames, self._paths = {}, {}, []
 
 
 def serve_camera(conn: Any, cfg: RobotConfig, camera: str, every: int,

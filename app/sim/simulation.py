@@ -339,17 +339,19 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
-        # the room's voices and reverberation first: their transient then sits on the
-        # imports alone, not on the detectors' sessions as well (the run's peak memory)
-        self.audio.prepare()
         with single_threaded_opencv(), ExitStack() as pools:
             try:
-                if self.processes:
+                if self.processes:  # started first: they load while the voices are made
                     self._images = self.on_frames is not None or any(
                         self.agent.sinks.wants(kind) for kind in (ImageMsg, FramesRecord))
                     self._procs = pools.enter_context(closing(CameraProcesses(
                         self.cfg, {c.name: self._full_every(c) for c in self.cfg.cameras},
                         self._images)))
+                # the room's voices and reverberation before the detectors' sessions on
+                # threads: their transient then sits on the imports alone (peak memory)
+                self.audio.prepare()
+                if self._procs is not None:
+                    self._procs.wait_ready()
                     return self._run(emulator, duration)
                 for cam in self.cfg.cameras:
                     executor = pools.enter_context(ThreadPoolExecutor(
