@@ -119,10 +119,14 @@ class Progress:
             sys.stderr.flush()
 
     def memory_line(self) -> str:
-        """Peak RSS (ru_maxrss, the whole command) and the resident set during the run: at
-        its first and last tenth sampled, and their difference (the growth)."""
+        """Peak RSS (ru_maxrss, the whole command; and its largest camera process's) and the
+        resident set during the run: at its first and last tenth sampled, and their
+        difference (the growth)."""
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
         line = f"memory: peak RSS {peak / 1024:.1f} MiB ({peak} KiB)"
+        child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # those ended
+        if child:
+            line += f", the largest process it started {child / 1024:.1f} MiB"
         if len(self.rss_kib) >= 2:
             (p0, first), (p1, last) = min(self.rss_kib.items()), max(self.rss_kib.items())
             line += (f"; RSS {first / 1024:.1f} MiB at {p0} % of the run, {last / 1024:.1f} "
