@@ -7,7 +7,6 @@ import argparse
 import ctypes
 import gc
 import json
-import os
 import resource
 import signal
 import sys
@@ -158,6 +157,7 @@ def _paced(progress: Progress, pace: Callable[[float], None]
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     from app.report.sim_outputs import explanations, plot_joints, plot_top_view, summary
     from app.runtime.sinks import QueuedSink, VideoSink, log_sink
+    from app.sim.camera_procs import cores_to_spare
     from app.sim.simulation import Simulation
     from app.sim.voices import speech_turns
     from app.sim.world import World, check_events, load_world
@@ -201,7 +201,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     # each camera drawn and detected on its own process where there are cores for them
     sim = Simulation(cfg, world, seed, progress=progress if pace is None else
                      _paced(progress, pace), sinks=sinks,
-                     processes=len(os.sched_getaffinity(0)) > 1)
+                     processes=cores_to_spare())
     stopped_by: list[signal.Signals] = []
 
     def on_signal(signum: int, _frame: object) -> None:

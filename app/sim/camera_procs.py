@@ -26,6 +26,11 @@ from app.runtime.proc_worker import ignore_interrupts, next_job, picklable
 from config.schema import RobotConfig
 
 
+def cores_to_spare() -> bool:
+    """Whether this process may run on more than one core: camera processes then pay."""
+    return len(os.sched_getaffinity(0)) > 1
+
+
 def _frame_shape(cfg: RobotConfig, camera: str) -> tuple[int, int, int]:
     """The shape of ``camera``'s BGR frames."""
     from perception.camera_model import CameraModel
