@@ -13,7 +13,7 @@ import pytest
 
 from app.cli.main import main
 from config import RobotConfig, load_config
-from gaze import human
+from gaze import human, human_fit, human_refs
 from gaze.chain import ChainParams, chain_params
 from gaze.experiments import compare_experiment, step_experiment
 from gaze.stability import check_config
@@ -38,24 +38,24 @@ def profile(request, cfg: RobotConfig, human_cfg: RobotConfig) -> tuple[RobotCon
 
 
 def test_every_relation_cites_known_sources_and_states_its_range() -> None:
-    keys = [r.key for r in human.RELATIONS]
+    keys = [r.key for r in human_refs.RELATIONS]
     assert len(keys) == len(set(keys))
-    for r in human.RELATIONS:
-        assert r.sources and all(s in human.SOURCES for s in r.sources), r.key
+    for r in human_refs.RELATIONS:
+        assert r.sources and all(s in human_refs.SOURCES for s in r.sources), r.key
         assert r.published
         if r.found:
             assert r.low is not None and r.high is not None and r.low <= r.high, r.key
         else:  # what the literature we read does not give is not filled in
             assert r.low is None and r.high is None and r.published.startswith("not found")
-    for s in human.SOURCES.values():
+    for s in human_refs.SOURCES.values():
         assert s.url.startswith("http") and s.citation
 
 
 def test_docs_give_every_relation_and_source() -> None:
     text = (Path(__file__).parent.parent / "docs" / "human_gaze.md").read_text(encoding="utf-8")
-    for r in human.RELATIONS:
+    for r in human_refs.RELATIONS:
         assert f"`{r.key}`" in text, r.key
-    for s in human.SOURCES.values():
+    for s in human_refs.SOURCES.values():
         assert s.url in text, s.key
 
 
@@ -100,7 +100,7 @@ def test_negative_shift_mirrors_positive(yaw: ChainParams) -> None:
 
 
 def test_deviation_judges_the_range() -> None:
-    r = human.RELATIONS[0]
+    r = human_refs.RELATIONS[0]
     inside = human.Deviation(r, (r.low + r.high) / 2, True)
     below = human.Deviation(r, r.low - 50.0, False)
     assert human.cost([inside]) == 0.0
@@ -109,7 +109,7 @@ def test_deviation_judges_the_range() -> None:
 
 def test_deviations_of_the_paper_profile(yaw: ChainParams) -> None:
     devs = {d.relation.key: d for d in human.deviations(human.measure_all(yaw))}
-    assert set(devs) == {r.key for r in human.RELATIONS}
+    assert set(devs) == {r.key for r in human_refs.RELATIONS}
     for d in devs.values():
         assert (d.inside is None) == (not d.relation.found or d.robot is None)
     # the gaps the docs explain: onsets in the same period, the eye limited by its 0.5 rad
@@ -125,7 +125,7 @@ def test_bundled_profile_is_within_the_servos_and_stable(human_cfg: RobotConfig)
     check_config(human_cfg)
     for joint in ("eye", "neck", "spine"):
         j = next(j for j in human_cfg.gaze.yaw.joints if j.name == joint)
-        assert j.max_speed_rad_s <= human.servo_top_speed(human_cfg, joint) + 1e-12
+        assert j.max_speed_rad_s <= human_fit.servo_top_speed(human_cfg, joint) + 1e-12
 
 
 def test_human_like_profile_is_nearer_the_human_relations(
@@ -137,7 +137,7 @@ def test_human_like_profile_is_nearer_the_human_relations(
 
 def test_paper_claims_hold_for_both_profiles(profile) -> None:
     c, p = profile
-    claims = human.paper_claims(p, c.gaze.eta)
+    claims = human_fit.paper_claims(p, c.gaze.eta)
     assert all(claims.values()), claims
     # and the checks of tests/test_experiments.py themselves, on this profile's chain
     paper.test_step_eye_first_then_neck_then_spine(p)
@@ -153,11 +153,11 @@ def test_paper_claims_hold_for_both_profiles(profile) -> None:
 def test_fit_on_a_small_grid_writes_a_loadable_profile(cfg: RobotConfig, tmp_path: Path) -> None:
     grid = {"a": (0.1,), "eta": (0.05, 0.1), "inertia_exponent": (0.4,),
             "eye_fraction": (0.5,), "neck_fraction": (1.0,)}
-    r = human.fit(cfg, grid=grid, check_claims=2)
+    r = human_fit.fit(cfg, grid=grid, check_claims=2)
     assert r.tried == 2 and r.stable == 2 and all(r.claims.values())
     assert r.best.eye_speed_rad_s == pytest.approx(5.0)
     path = tmp_path / "p.yaml"
-    path.write_text(human.profile_yaml(r.best, r.best_cost, 9.0), encoding="utf-8")
+    path.write_text(human_fit.profile_yaml(r.best, r.best_cost, 9.0), encoding="utf-8")
     loaded = load_config(path)
     assert loaded.gaze.eta == r.best.eta
     assert chain_params(loaded, "yaw").max_step_rad[0] == pytest.approx(5.0 * 0.012)
@@ -167,7 +167,7 @@ def test_experiment_human_cli(tmp_path: Path, capsys) -> None:
     assert main(["experiment", "human", "--json", "--out", str(tmp_path)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert set(data["inside_count"]) == {"paper", "human_like"}
-    assert len(data["relations"]) == len(human.RELATIONS)
+    assert len(data["relations"]) == len(human_refs.RELATIONS)
     for r in data["relations"]:
         assert set(r["robot"]) == {"paper", "human_like"}
     assert all(all(c.values()) for c in data["paper_claims"].values())

@@ -238,11 +238,11 @@ def _num(v):
 
 def deviations_json(profiles: dict) -> dict:
     """Per relation: the published range and each profile's value and whether it lies inside."""
-    from gaze import human
+    from gaze import human, human_refs
 
     devs = {name: human.deviations(ms) for name, ms in profiles.items()}
     out = []
-    for i, r in enumerate(human.RELATIONS):
+    for i, r in enumerate(human_refs.RELATIONS):
         out.append({
             "relation": r.key, "description": r.description, "unit": r.unit,
             "human_low": _num(r.low), "human_high": _num(r.high), "published": r.published,
@@ -257,14 +257,14 @@ def deviations_json(profiles: dict) -> dict:
         "judged_count": sum(1 for x in next(iter(devs.values())) if x.inside is not None),
         "cost": {name: human.cost(d) for name, d in devs.items()},
         "sources": {k: {"citation": s.citation, "url": s.url, "subjects": s.subjects}
-                    for k, s in human.SOURCES.items()},
+                    for k, s in human_refs.SOURCES.items()},
     }
 
 
 def run_human(args: argparse.Namespace, cfg: RobotConfig) -> int:
     """``experiment human [--fit]``: the robot's gaze shifts against the human relations."""
     from app.report import plots
-    from gaze import human
+    from gaze import human, human_fit
 
     if args.chain != "yaw":
         raise UserError("the human experiment runs the yaw chain (no pitch data compared)")
@@ -275,11 +275,11 @@ def run_human(args: argparse.Namespace, cfg: RobotConfig) -> int:
     fit_info = None
     if args.fit:
         paper_cost = human.cost(human.deviations(human.measure_all(chain_params(cfg, "yaw"))))
-        result = human.fit(cfg)
-        configs["fitted"] = human.with_candidate(cfg, result.best)
+        result = human_fit.fit(cfg)
+        configs["fitted"] = human_fit.with_candidate(cfg, result.best)
         path = out / "human_like.yaml"
         try:
-            path.write_text(human.profile_yaml(result.best, result.best_cost, paper_cost),
+            path.write_text(human_fit.profile_yaml(result.best, result.best_cost, paper_cost),
                             encoding="utf-8")
         except OSError as exc:
             raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
@@ -287,14 +287,14 @@ def run_human(args: argparse.Namespace, cfg: RobotConfig) -> int:
         fit_info = {"best": result.best.as_dict(), "cost": result.best_cost,
                     "paper_cost": paper_cost, "claims": result.claims,
                     "candidates_tried": result.tried, "candidates_stable": result.stable,
-                    "grid": {k: list(v) for k, v in human.FIT_GRID.items()}}
+                    "grid": {k: list(v) for k, v in human_fit.FIT_GRID.items()}}
     else:
         configs["human_like"] = bundled_profile_config()
     profiles = {name: human.measure_all(chain_params(c, "yaw")) for name, c in configs.items()}
     files.append(write_csv(out / "human_shifts.csv", SHIFT_COLUMNS,
                            (row for name, ms in profiles.items() for row in shift_rows(name, ms))))
     dev = deviations_json(profiles)
-    claims = {name: human.paper_claims(chain_params(c, "yaw"), c.gaze.eta)
+    claims = {name: human_fit.paper_claims(chain_params(c, "yaw"), c.gaze.eta)
               for name, c in configs.items()}
     dev["paper_claims"] = claims
     if fit_info:

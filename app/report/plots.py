@@ -131,7 +131,7 @@ def _centre_series(ms, attr):
 
 def plot_human_main_sequence(profiles: dict, path: Path) -> Path:
     """Eye peak velocity, eye duration and head peak velocity against the gaze shift, robot
-    profiles (shifts from the centre) beside the published ranges (gaze.human.RELATIONS)."""
+    profiles (shifts from the centre) beside the published ranges (gaze.human_refs.RELATIONS)."""
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.3))
     ax1, ax2, ax3 = axes
     ax1.axhspan(250, 300, xmin=40 / 125, color="0.8", label="monkey head-free plateau ~250-300 "
