@@ -5,6 +5,8 @@ load its model is reported at the start."""
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -70,3 +72,15 @@ def test_a_camera_process_that_cannot_load_its_model_is_reported(tmp_path: Path)
     sim = Simulation(cfg, World(load_world(None)), processes=True)
     with pytest.raises(Exception, match="none.onnx"):
         sim.run(1.0)
+
+
+def test_a_camera_process_imports_no_scipy() -> None:
+    # what the process imports to draw, detect and follow mouths: SciPy would add about
+    # 70 MiB to each of them
+    code = ("import sys, app.sim.camera_procs, app.sim.render, perception.faces, "
+            "perception.mouth_activity, perception.region_detection; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'matplotlib', "
+            "'attention', 'filterpy'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 # (F1, F2, F3, F4) in Hz of the vowels a, e, i, o, u, ae, schwa (adult averages).
 VOWELS = ((730, 1090, 2440, 3400), (530, 1840, 2480, 3500), (270, 2290, 3010, 3700),
@@ -30,6 +29,8 @@ def _peak_resonator(x: np.ndarray, freq_hz: float, bw_hz: float, fs: int) -> np.
     a1, a2 = -2.0 * r * math.cos(w), r * r
     z = np.exp(-1j * w)
     gain = abs(1.0 / (1.0 + a1 * z + a2 * z * z))
+    from scipy.signal import lfilter  # here: the world's modules import this one
+
     return lfilter([1.0 / gain], [1.0, a1, a2], x)
 
 
@@ -57,6 +58,8 @@ def _pulses(f0_hz: np.ndarray, fs: int, rng: np.random.Generator) -> np.ndarray:
     x = np.zeros(f0_hz.size)
     x[idx] = 1.0 + 0.05 * rng.standard_normal(idx.size)
     g = math.exp(-2.0 * math.pi * 100.0 / fs)
+    from scipy.signal import lfilter
+
     x = lfilter([1.0], [1.0, -2.0 * g, g * g], x)
     return np.diff(x, prepend=0.0)
 

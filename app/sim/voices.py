@@ -23,8 +23,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from scipy.io import wavfile
-from scipy.signal import resample_poly
 
 from app.sim.signals import speech_like
 from config.validate import ConfigError
@@ -50,6 +48,8 @@ class VoiceError(ConfigError):
 def _read_wav(path: Path, fs: int) -> np.ndarray:
     """A WAV file as a mono float signal at ``fs``."""
     try:
+        from scipy.io import wavfile  # here: the world's module imports this one
+
         rate, data = wavfile.read(path)
     except (OSError, ValueError) as exc:
         raise VoiceError("voice", f"cannot read {path}: {exc}") from None
@@ -59,6 +59,8 @@ def _read_wav(path: Path, fs: int) -> np.ndarray:
     if x.ndim == 2:
         x = x.mean(axis=1)
     if rate != fs:
+        from scipy.signal import resample_poly
+
         g = np.gcd(int(rate), int(fs))
         x = resample_poly(x, fs // g, int(rate) // g)
     return x
