@@ -117,15 +117,15 @@ class Progress:
                              f"  RSS {mib:.0f} MiB")
             sys.stderr.flush()
 
-    def memory_line(self) -> str:
-        """Peak RSS (ru_maxrss, the whole command; and its largest camera process's) and the
-        resident set during the run: at its first and last tenth sampled, and their
-        difference (the growth)."""
+    def memory_line(self, processes_kib: dict[str, int] | None = None) -> str:
+        """Peak RSS (ru_maxrss, the whole command; and each camera process's, given in
+        ``processes_kib``) and the resident set during the run: at its first and last tenth
+        sampled, and their difference (the growth)."""
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
         line = f"memory: peak RSS {peak / 1024:.1f} MiB ({peak} KiB)"
-        child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # those ended
-        if child:
-            line += f", the largest process it started {child / 1024:.1f} MiB"
+        if processes_kib:
+            line += " (camera processes: " + ", ".join(
+                f"{name} {kib / 1024:.1f} MiB" for name, kib in processes_kib.items()) + ")"
         if len(self.rss_kib) >= 2:
             (p0, first), (p1, last) = min(self.rss_kib.items()), max(self.rss_kib.items())
             line += (f"; RSS {first / 1024:.1f} MiB at {p0} % of the run, {last / 1024:.1f} "
@@ -243,7 +243,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         files.append(Path(args.record))
     if args.json:
         print(json.dumps(data, indent=2))
-        print(progress.memory_line(), file=sys.stderr)  # stdout is the summary alone
+        # stdout is the summary alone
+        print(progress.memory_line(sim.process_peaks_kib), file=sys.stderr)
     else:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in data["attention_share"].items())
         again = f" (played {duration / spec.duration_s:.3g} times)" if world.repeat else ""
@@ -257,5 +258,5 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
             print(f"robot said at {u['t_s']:.2f} s: {u['text']}")
         print(smoothness_line(data["smoothness"]))
         print(f"wrote {len(files)} files to {out}/: " + ", ".join(Path(f).name for f in files))
-        print(progress.memory_line())
+        print(progress.memory_line(sim.process_peaks_kib))
     return status

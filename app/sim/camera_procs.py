@@ -26,6 +26,18 @@ from app.runtime.proc_worker import ignore_interrupts, next_job, picklable
 from config.schema import RobotConfig
 
 
+def _peak_kib(pid: int | None) -> int | None:
+    """A running process's peak resident set (VmHWM, KiB), or None where /proc has none."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError):
+        pass
+    return None
+
+
 def cores_to_spare() -> bool:
     """Whether this process may run on more than one core: camera processes then pay."""
     return len(os.sched_getaffinity(0)) > 1
@@ -60,6 +72,7 @@ class CameraProcesses:
         self._frames: dict[str, np.ndarray] = {}
         self._pending: dict[str, Future] = {}
         self._paths: list[str] = []
+        self.peaks_kib: dict[str, int] = {}  # each camera process's peak RSS, read at close
         paths = self._paths
         try:
             for cam in cfg.cameras:
@@ -101,7 +114,10 @@ class CameraProcesses:
         return np.array(self._frames[camera])
 
     def close(self) -> None:
-        for worker in self._workers.values():
+        for name, worker in self._workers.items():
+            peak = _peak_kib(worker.process.pid)
+            if peak is not None:
+                self.peaks_kib[name] = peak
             worker.close()
         for path in self._paths:
             os.unlink(path)

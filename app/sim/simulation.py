@@ -323,6 +323,7 @@ class Simulation:
     _loop: ControlLoop | None = None  # the running loop, for stop()
     _stopping = False  # stop() was called: a run ends (or does not start) at once
     _images = False  # on processes: the frames' images come back (a sink or on_frames reads)
+    process_peaks_kib: dict[str, int] = {}  # after a run on processes: each camera's peak RSS
 
     def stop(self) -> None:
         """Ask the run to end after its current cycle, walking the robot to neutral; safe
@@ -366,6 +367,9 @@ class Simulation:
                 self.log.face = None if face is None else face.counts.as_dict()
                 self._loop = None
                 self.detectors = {}
+                if self._procs is not None:
+                    self._procs.close()
+                    self.process_peaks_kib = dict(self._procs.peaks_kib)
                 self._procs = None
                 emulator.stop()
 
