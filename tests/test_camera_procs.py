@@ -5,6 +5,8 @@ load its model is reported at the start."""
 from __future__ import annotations
 
 import hashlib
+import os
+import signal
 import subprocess
 import sys
 from dataclasses import replace
@@ -84,3 +86,19 @@ def test_a_camera_process_imports_no_scipy() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]"
+
+
+def test_a_camera_process_that_ends_mid_run_ends_the_run_in_order() -> None:
+    sim: Simulation | None = None
+
+    def on_frames(t: float, _results: list, _decision: object) -> None:
+        assert sim is not None and sim._procs is not None
+        if t > 1.0 and sim.failure is None:
+            os.kill(sim._procs._workers["wide"].process.pid, signal.SIGKILL)
+
+    sim = Simulation(load_config(), World(load_world(None)), seed=4, on_frames=on_frames,
+                     processes=True)
+    stats = sim.run(6.0)
+    assert sim.failure is not None and "camera-wide ended (exit code -9)" in sim.failure
+    assert 0.8 / 0.012 < stats.cycles < 2.0 / 0.012  # stopped at once, not after 6 s
+    assert stats.controller_errors == 1  # the cycle that found it out

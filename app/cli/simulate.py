@@ -227,6 +227,11 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         status = 128 + signal.SIGINT if stopped_by[0] == signal.SIGINT else 0
         print(f"simulate: stopped by {stopped_by[0].name} after {duration:g} s; "
               + stats.line(), file=sys.stderr, flush=True)
+    elif sim.failure is not None:  # a camera process ended: the outputs up to then, status 1
+        duration = min(duration, stats.cycles * cfg.control_period_s)
+        status = 1
+        print(f"simulate: stopped after {duration:g} s: {sim.failure}", file=sys.stderr,
+              flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
                    speech_turns(spec, duration, world.repeat, sim.audio))
     sim.audio.release()  # the plots need the room's voices and reverberation no more

@@ -73,6 +73,11 @@ class Motion:
         return self._turns[camera].step(rotation)
 
 
+class WorkerEnded(RuntimeError):
+    """A worker process ended before it was closed (killed, or out of memory): no later job
+    of it can be answered."""
+
+
 class Worker:
     """One process running ``target(conn, *args)`` and the thread that hands its answers
     to the futures, in order: ("ready", None) first, then ("ok", value), ("bad", message)
@@ -110,8 +115,7 @@ class Worker:
                     break
         except (EOFError, OSError):
             pass
-        exc = RuntimeError(f"detector process {self.process.name} ended "
-                           f"(exit code {self.process.exitcode})")
+        exc = self._ended()
         if not self.ready.done():
             self.ready.set_exception(exc)
         with self.lock:
@@ -126,9 +130,15 @@ class Worker:
             self.pending.append(fut)
         try:
             self.conn.send(job)
-        except (OSError, ValueError) as exc:
-            fut.set_exception(RuntimeError(f"detector process {self.process.name}: {exc}"))
+        except (OSError, ValueError):
+            fut.set_exception(self._ended())
         return fut
+
+    def _ended(self) -> WorkerEnded:
+        """What to say of the process that has gone: its name and exit code."""
+        self.process.join(timeout=1.0)
+        return WorkerEnded(f"process {self.process.name} ended (exit code "
+                           f"{self.process.exitcode})")
 
     def close(self) -> None:
         with contextlib.suppress(OSError, ValueError):

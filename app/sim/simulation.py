@@ -22,6 +22,7 @@ from app.logs.messages import ImageMsg, JointsMsg
 from app.report.sim_outputs import ThinnedSeries
 from app.runtime.agent import Agent
 from app.runtime.attention_drive import AttentionDrive
+from app.runtime.detect_procs import WorkerEnded
 from app.runtime.sinks import FramesRecord, Sink
 from app.sim.camera_procs import CameraProcesses
 from app.sim.render import project_face, render, render_draws
@@ -264,7 +265,12 @@ class Simulation:
     def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
         """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
         the log), in the cycle they were taken."""
-        dets, scores = zip(*(f.result() for f in found))
+        try:
+            dets, scores = zip(*(f.result() for f in found))
+        except WorkerEnded as exc:  # a camera is gone for good: the run ends, in order
+            self.failure = str(exc)
+            self.stop()
+            raise
         procs = self._procs
         if procs is not None and self._images:
             frames = [replace(f, image=procs.image(f.camera)) for f in frames]
@@ -324,6 +330,7 @@ class Simulation:
     _stopping = False  # stop() was called: a run ends (or does not start) at once
     _images = False  # on processes: the frames' images come back (a sink or on_frames reads)
     process_peaks_kib: dict[str, int] = {}  # after a run on processes: each camera's peak RSS
+    failure: str | None = None  # why the run ended early: a camera process that ended
 
     def stop(self) -> None:
         """Ask the run to end after its current cycle, walking the robot to neutral; safe
