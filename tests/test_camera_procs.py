@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.sim.camera_procs import CameraProcesses
 from app.sim.render import render, render_draws
 from app.sim.simulation import Simulation
 from app.sim.world import World, load_world
@@ -102,3 +103,26 @@ def test_a_camera_process_that_ends_mid_run_ends_the_run_in_order() -> None:
     assert sim.failure is not None and "camera-wide ended (exit code -9)" in sim.failure
     assert 0.8 / 0.012 < stats.cycles < 2.0 / 0.012  # stopped at once, not after 6 s
     assert stats.controller_errors == 1  # the cycle that found it out
+
+
+def test_a_camera_process_leaves_ctrl_c_to_the_command() -> None:
+    # Ctrl-C in a terminal reaches the whole process group; the command ends the run in
+    # order, so its camera processes must go on answering until they are closed
+    cfg = load_config()
+    procs = CameraProcesses(cfg, {c.name: 1 for c in cfg.cameras}, images=False)
+    try:
+        procs.wait_ready()
+        pid = procs._workers["wide"].process.pid
+        os.kill(pid, signal.SIGINT)
+        sim = Simulation(cfg, World(load_world(None)))
+        angles = sim.drive.gaze.angles_of(dict.fromkeys(sim.table.names, 0.0))
+        cam = cfg.camera("wide")
+        pose = camera_pose(cfg.kinematics, cam, angles)
+        people = World(load_world(None)).people_at(3.0)
+        draws = render_draws(CameraModel.from_config(cam), pose, people,
+                             np.random.default_rng(1))
+        dets, scores = procs.submit("wide", 3.0, pose, people, draws, [], None).result(30)
+        assert dets and len(scores) == len(dets)
+        assert procs._workers["wide"].process.is_alive()
+    finally:
+        procs.close()

@@ -4,7 +4,6 @@ log is closed intact, and the outputs and statistics of the simulated part are w
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -40,20 +39,17 @@ people:
 """
 
 
-# Ctrl-C in a terminal signals the whole process group: the camera processes as well
-@pytest.mark.parametrize("sig, status, group", [(signal.SIGTERM, 0, False),
-                                                (signal.SIGINT, 130, False),
-                                                (signal.SIGINT, 130, True)],
-                         ids=["SIGTERM", "SIGINT", "SIGINT-to-the-group"])
-def test_signal_stops_simulate_cleanly(tmp_path: Path, sig: signal.Signals, status: int,
-                                       group: bool) -> None:
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 0), (signal.SIGINT, 130)],
+                         ids=["SIGTERM", "SIGINT"])
+def test_signal_stops_simulate_cleanly(tmp_path: Path, sig: signal.Signals, status: int
+                                       ) -> None:
     world = tmp_path / "world.yaml"
     world.write_text(WORLD)
     log, out = tmp_path / "run.mcap", tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "app", "simulate", "--scenario", str(world),
                              "--no-video", "--record", str(log), "--out", str(out), "--json"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            preexec_fn=as_from_a_terminal, start_new_session=group)
+                            preexec_fn=as_from_a_terminal)
     try:
         # a simulated second of images in the log (2 MB): anna speaks from 0.5 s and the
         # head has left neutral within 0.2 s, so the signal stops a robot that moved
@@ -62,10 +58,7 @@ def test_signal_stops_simulate_cleanly(tmp_path: Path, sig: signal.Signals, stat
             assert time.monotonic() < deadline, "the log did not grow"
             time.sleep(0.05)
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-        if group:
-            os.killpg(proc.pid, sig)
-        else:
-            proc.send_signal(sig)
+        proc.send_signal(sig)
         stdout, stderr = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:
