@@ -114,6 +114,7 @@ class CameraProcesses:
         return np.array(self._frames[camera])
 
     def close(self) -> None:
+        """Stop the processes (each told, then joined), their peak memory read first."""
         for name, worker in self._workers.items():
             peak = _peak_kib(worker.process.pid)
             if peak is not None:
