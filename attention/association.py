@@ -157,12 +157,16 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
 # S[a] S[b] - S[c] S[d] with (a, b, c, d) the columns of these index rows
 _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
-_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
 _DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
 _D2_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # y' adj(S) y = these . (q * c)
 # the bearing's y' adj(S_2x2) y = y0^2 S11 - 2 y0 y1 S01 + y1^2 S00: products q, S, weights
-_BEARING_Q, _BEARING_S = np.array([0, 3, 1]), np.array([4, 1, 0])
+_BEARING_S = np.array([4, 1, 0])
 _BEARING_WEIGHTS = np.array([1.0, -2.0, 1.0])
+# S's columns for the cofactors, then the bearing's; the products y_a y_b: those of the
+# cofactors (y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2), then the bearing's (y0 y0, y0 y1,
+# y1 y1): each gathered at once
+_S_TERMS = np.concatenate([_COFACTORS, _BEARING_S])
+_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1, 0, 0, 1], [0, 1, 2, 1, 2, 2, 0, 1, 1]]).ravel()
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -254,14 +258,15 @@ def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray
         if wrap:
             y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-        g = s[:, _COFACTORS].reshape(-1, 4, 6)
+        terms = s[:, _S_TERMS]
+        g = terms[:, :24].reshape(-1, 4, 6)
         c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
         det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
-        yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
-        q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
+        yy = y[:, _PRODUCTS].reshape(-1, 2, 9)
+        q = yy[:, 0] * yy[:, 1]  # the cofactors' six, then the bearing's three
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
-        bearing_terms = q[:, _BEARING_Q] * s[:, _BEARING_S]
+        d2 = np.divide((q[:, :6] * c) @ _D2_WEIGHTS, det, out=vals[0])
+        bearing_terms = q[:, 6:] * terms[:, 24:]
         d2_bearing = np.divide(bearing_terms @ _BEARING_WEIGHTS, c[:, 2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)

@@ -11,7 +11,7 @@ from operator import attrgetter
 import numpy as np
 
 from attention.association import MAX_RANGE_M, face_arrays, valid_face
-from attention.stacked import conditioned_minors
+from attention.stacked import MINOR_COLUMNS, minors_above_floor
 from perception.measurements import FaceMeasurement
 
 _BIG = float(np.finfo(float).max)  # v <= this: v is finite (and v > -inf)
@@ -29,7 +29,10 @@ _LOW = np.array([-math.inf, np.nextafter(-_FOUR_PI, -math.inf), -0.5 * math.pi, 
 _HIGH = np.array([_BIG, _FOUR_PI, np.nextafter(0.5 * math.pi, 0.0), MAX_RANGE_M,
                   MAX_RANGE_M, MAX_RANGE_M, MAX_RANGE_M,
                   0.25, _BIG, _BIG, _BIG, 0.25, _BIG, _BIG, _BIG, _BIG])
-_UPPER, _LOWER = np.array([8, 9, 12]), np.array([10, 13, 14])  # a01 a02 a12, a10 a20 a21
+# the covariance's ``stacked.MINOR_COLUMNS``, then a01 a02 a12 and a10 a20 a21 (the
+# symmetry test's): the columns of the covariance tests, gathered at once
+_COVARIANCE_TERMS = np.concatenate([7 + MINOR_COLUMNS, [8, 9, 12], [10, 13, 14]])
+_SYMMETRY = len(MINOR_COLUMNS)
 _FIELDS = attrgetter("stamp_s", "azimuth_rad", "elevation_rad", "range_m", "origin_m",
                      "covariance")
 
@@ -53,13 +56,15 @@ def valid_faces(faces: Sequence[FaceMeasurement]
         return kept, face_arrays(kept)
     a = flat.reshape(-1, 16)
     rng, c00, c11, c22 = a[:, 3], a[:, 7], a[:, 11], a[:, 15]
+    g = a[:, _COVARIANCE_TERMS]
+    sym = _SYMMETRY
     with np.errstate(all="ignore"):
         ok = (np.logical_and.reduce((a > _LOW) & (a <= _HIGH), axis=1)
               & ((1e-5 * rng) ** 2 <= c22) & (c22 <= rng**2)
               # symmetric: c00, c11 and c22 are positive here, their abs() themselves
-              & np.logical_and.reduce(np.abs(a[:, _UPPER] - a[:, _LOWER])
+              & np.logical_and.reduce(np.abs(g[:, sym:sym + 3] - g[:, sym + 3:])
                                       <= (1e-9 * (c00 + c11 + c22))[:, None], axis=1)
-              & conditioned_minors(a[:, 7:]))
+              & minors_above_floor(g))
     if np.logical_and.reduce(ok):
         return list(faces), a[:, 1:]
     keep = ok.tolist()
