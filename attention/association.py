@@ -157,7 +157,6 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
 # S[a] S[b] - S[c] S[d] with (a, b, c, d) the columns of these index rows
 _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
-_DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
 _D2_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # y' adj(S) y = these . (q * c)
 # the bearing's y' adj(S_2x2) y = y0^2 S11 - 2 y0 y1 S01 + y1^2 S00: products q, S, weights
 _BEARING_S = np.array([4, 1, 0])
@@ -199,7 +198,7 @@ def _spread(n: int, m: int, pairs: GatedPairs | None
     out.fill(math.inf)
     if pairs is not None:
         ii, jj, vals, ok = pairs
-        if np.logical_and.reduce(ok):
+        if all(ok.tolist()):
             out[:, ii, jj] = vals
         else:
             out[:, ii[ok], jj[ok]] = vals[:, ok]
@@ -219,7 +218,7 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         wrap = geometry.may_wrap(z[:, 0])
         if wrap:
             daz = (daz + math.pi) % (2 * math.pi) - math.pi
-        ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
+        ii, jj = _nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
         if ii.size == 0:
             return None
         s = (hph[ii] + r[jj]).reshape(-1, 9)
@@ -238,7 +237,7 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         # h_b P01 + h_b^2 P11 with h_a = -sy, h_b = sx
         s_az = (sy2 * p[:, None, 0] - (2.0 * sy) * sx * p[:, None, 1]
                 + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
-        ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
+        ii, jj = _nonzero(daz * daz <= max_gate * s_az)
         if ii.size == 0:
             return None
         d = positions_m[ii] - origins_m[jj]  # (K, 3)
@@ -247,6 +246,17 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
     return _pair_distances(ii, jj, s, y)
+
+
+def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of an (N, M) mask: for a big one by the flat indices (numpy's
+    multi-index costs more than the division from some thousand entries on)."""
+    if mask.size < NONZERO_FLAT_FROM:
+        return np.nonzero(mask)  # type: ignore[return-value]
+    return np.divmod(np.flatnonzero(mask), mask.shape[1])
+
+
+NONZERO_FLAT_FROM = 2000
 
 
 def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray,
@@ -261,7 +271,7 @@ def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray
         terms = s[:, _S_TERMS]
         g = terms[:, :24].reshape(-1, 4, 6)
         c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
-        det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
+        det = s[:, 0] * c[:, 0] + s[:, 1] * c[:, 3] + s[:, 2] * c[:, 4]  # (in add.reduce's order)
         yy = y[:, _PRODUCTS].reshape(-1, 2, 9)
         q = yy[:, 0] * yy[:, 1]  # the cofactors' six, then the bearing's three
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2

@@ -61,7 +61,7 @@ Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 STATUSES = ("tentative", "confirmed", "lost")
 # of every track (or face) at once, at C speed
-_ID, _CAMERA = attrgetter("id"), attrgetter("camera")
+_ID, _CAMERA, _MOUTH = attrgetter("id"), attrgetter("camera"), attrgetter("mouth_activity")
 
 
 @dataclass(frozen=True)
@@ -231,7 +231,7 @@ class Belief(LifeCycleSteps):
                 write_states(self._tracks, rows_out[2], rows_out[3])  # (in order)
                 unwritten = False
                 hit.update(map(_ID, self._tracks))
-                mouths = [m.mouth_activity for _, m, _, _ in pairs]
+                mouths = list(map(_MOUTH, group))  # (the pairs' faces, in order)
                 if mouths.count(None) < len(mouths):
                     for (tr, _, _, _), mouth in zip(pairs, mouths):
                         if mouth is not None:
@@ -271,12 +271,14 @@ class Belief(LifeCycleSteps):
             write_states(old, x_all, p_all)
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
         # track was hit, nobody needs it)
-        seen = np.zeros(len(old), dtype=bool)
+        seen = None
         if not hit.issuperset(map(_ID, old)):
             fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
+            in_view = np.zeros(len(old), dtype=bool)
             for v in views:
-                seen = seen | (v.sees_many(predicted) & ~hidden_behind(
+                in_view = in_view | (v.sees_many(predicted) & ~hidden_behind(
                     predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
+            seen = in_view.tolist()
         self._life_cycle(stamp_s, old, hit, seen)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:

@@ -118,62 +118,81 @@ class LifeCycleSteps(VoiceSteps):
         return best
 
     def _life_cycle(self, stamp_s: float, tracks: list[Track], hit: set[int],
-                    seen: np.ndarray) -> None:
+                    seen: list[bool] | None) -> None:
         """Hits and misses of the tracks that existed before this batch; ``seen`` says
-        which of them were predicted inside a view."""
+        which of them were predicted inside a view (None: every one of them was hit)."""
         s = self.settings
         dead: set[int] = set()
         done: set[int] = set()  # found again by a merge in this batch: no miss
         batch = self.counts["face_batches"]
-        for tr, in_view in zip(tracks, seen.tolist()):
-            if (dead or done) and (tr.id in dead or tr.id in done):
-                continue
-            if tr.id in hit:
+        if seen is None:  # the usual case: the hits alone
+            for tr in tracks:
+                if (dead or done) and (tr.id in dead or tr.id in done):
+                    continue
                 tr.hit_batch = batch
                 tr.chances.append(True)
                 tr.misses = 0
                 tr.last_seen_s = stamp_s
-                if tr.status == "lost":
-                    tr.status = "confirmed"
-                    self.counts["found_again"] += 1
-                if tr.status == "tentative" and self._promote(tr):
-                    found = self._reacquire(tr, stamp_s, hit)
-                    if found is not None:
+                if tr.status != "confirmed":
+                    self._hit_status(tr, stamp_s, hit, dead, done)
+        else:
+            for tr, in_view in zip(tracks, seen):
+                if (dead or done) and (tr.id in dead or tr.id in done):
+                    continue
+                if tr.id in hit:
+                    tr.hit_batch = batch
+                    tr.chances.append(True)
+                    tr.misses = 0
+                    tr.last_seen_s = stamp_s
+                    if tr.status != "confirmed":
+                        self._hit_status(tr, stamp_s, hit, dead, done)
+                elif in_view and tr.status != "lost":
+                    tr.chances.append(False)
+                    tr.misses += 1
+                    if tr.status == "tentative":
+                        if tr.chances.count(False) > s.confirm_window - s.confirm_hits:
+                            face = self._face_on_cone(tr, stamp_s) if tr.unseen_speaker else None
+                            if face is not None:  # a face in view explains the voice
+                                self._merge_voice(tr, face)
+                                if tr.id in hit:  # the face, hit, took the hypothesis's id
+                                    hit.add(face.id)
+                                dead.add(tr.id)
+                                self.counts["deleted"] -= 1  # merged, not lost
+                            elif tr.unseen_speaker and not tr.flipped and tr.mic is not None:
+                                tr.reflect(*tr.mic)
+                                tr.flipped = True
+                                tr.chances.clear()
+                                tr.misses = 0
+                                self.counts["flipped"] += 1
+                            else:
+                                dead.add(tr.id)
+                    elif tr.status == "confirmed" and tr.misses >= s.lost_misses:
+                        tr.status = "lost"  # not where we thought: somewhere about, for a while
+                        tr.widen(s.lost_spread_m)
+                        self.counts["lost"] += 1
+                    if tr.misses >= s.delete_misses:
                         dead.add(tr.id)
-                        done.add(found.id)
-                        self.counts["deleted"] -= 1  # merged, not lost
-            elif in_view and tr.status != "lost":
-                tr.chances.append(False)
-                tr.misses += 1
-                if tr.status == "tentative":
-                    if tr.chances.count(False) > s.confirm_window - s.confirm_hits:
-                        face = self._face_on_cone(tr, stamp_s) if tr.unseen_speaker else None
-                        if face is not None:  # a face in view explains the voice
-                            self._merge_voice(tr, face)
-                            if tr.id in hit:  # the face, hit, took the hypothesis's id
-                                hit.add(face.id)
-                            dead.add(tr.id)
-                            self.counts["deleted"] -= 1  # merged, not lost
-                        elif tr.unseen_speaker and not tr.flipped and tr.mic is not None:
-                            tr.reflect(*tr.mic)
-                            tr.flipped = True
-                            tr.chances.clear()
-                            tr.misses = 0
-                            self.counts["flipped"] += 1
-                        else:
-                            dead.add(tr.id)
-                elif tr.status == "confirmed" and tr.misses >= s.lost_misses:
-                    tr.status = "lost"  # not where we thought: somewhere about, for a while
-                    tr.widen(s.lost_spread_m)
-                    self.counts["lost"] += 1
-                if tr.misses >= s.delete_misses:
+                elif self._too_uncertain(tr.kf.P) or (
+                        tr.status == "lost" and stamp_s - tr.last_seen_s > s.lost_keep_s):
                     dead.add(tr.id)
-            elif self._too_uncertain(tr.kf.P) or (
-                    tr.status == "lost" and stamp_s - tr.last_seen_s > s.lost_keep_s):
-                dead.add(tr.id)
         if dead:
             self._tracks = [tr for tr in self._tracks if tr.id not in dead]
             self.counts["deleted"] += len(dead)
+
+    def _hit_status(self, tr: Track, stamp_s: float, hit: set[int], dead: set[int],
+                    done: set[int]) -> None:
+        """The status of a hit track that was not confirmed: a lost one is found again, a
+        tentative one promoted (and, if it is an older track's person, merged into it:
+        then it is marked ``dead`` and the older one ``done``)."""
+        if tr.status == "lost":
+            tr.status = "confirmed"
+            self.counts["found_again"] += 1
+        if tr.status == "tentative" and self._promote(tr):
+            found = self._reacquire(tr, stamp_s, hit)
+            if found is not None:
+                dead.add(tr.id)
+                done.add(found.id)
+                self.counts["deleted"] -= 1  # merged, not lost
 
     def _too_uncertain(self, p: np.ndarray) -> bool:
         return float(np.linalg.eigvalsh(p[:3, :3])[-1]) > self.settings.delete_sigma_m**2

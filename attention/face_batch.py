@@ -65,7 +65,7 @@ def valid_faces(faces: Sequence[FaceMeasurement]
               & np.logical_and.reduce(np.abs(g[:, sym:sym + 3] - g[:, sym + 3:])
                                       <= (1e-9 * (c00 + c11 + c22))[:, None], axis=1)
               & minors_above_floor(g))
-    if np.logical_and.reduce(ok):
-        return list(faces), a[:, 1:]
     keep = ok.tolist()
+    if all(keep):
+        return list(faces), a[:, 1:]
     return [m for m, k in zip(faces, keep) if k], a[ok, 1:]

@@ -78,7 +78,8 @@ def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
     s9 = s.reshape(-1, 9)
     g = s9[:, _ADJUGATE_TERMS].reshape(-1, 4, 9)
     adj = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # row-major; its first row c00, c01, c02
-    det = np.add.reduce(s9[:, :3] * adj[:, :3], axis=1)
+    first = s9[:, :3] * adj[:, :3]
+    det = first[:, 0] + first[:, 1] + first[:, 2]  # (in add.reduce's order)
     # every determinant in (0, inf): the least above 0, the largest below inf (a nan is
     # carried through by both reductions, and compares False)
     if len(det) and not (np.minimum.reduce(det) > 0.0 and np.maximum.reduce(det) < math.inf):

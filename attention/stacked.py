@@ -37,7 +37,7 @@ Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
 _T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
 _KF, _KF_X, _KF_P = attrgetter("kf"), attrgetter("kf.x"), attrgetter("kf.P")
 _UNSEEN = attrgetter("unseen_speaker")
-_OWNER, _KIND = itemgetter(0), itemgetter(2)
+_OWNER, _FACE, _KIND = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
@@ -231,13 +231,13 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     x1 = x0 + (k_gain @ y[..., None])[..., 0]
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
-    ok = healthy_all(x1, p1)
+    ok = healthy_all(x1, p1).tolist()
     xv, pv = list(x1), list(p1)
-    if len(idx) == len(faces) and np.logical_and.reduce(ok):  # every pair, all healthy
+    if len(idx) == len(faces) and all(ok):  # every pair, all healthy
         if rows_out is not None:
             rows_out.extend((x1, p1, xv, pv))
         return list(zip(xv, pv))
-    for k, xj, pj, good in zip(idx, xv, pv, ok.tolist()):
+    for k, xj, pj, good in zip(idx, xv, pv, ok):
         out[k] = (xj, pj) if good else None
     return out
 
@@ -267,8 +267,9 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
     ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
     ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
-    the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
-    if the faces share an origin."""
+    the pairs' order; if it gets every pair's update, the dict returned is empty);
+    ``geometry`` the tracks' ``face_geometry.track_geometry``, in order, if the faces share an
+    origin."""
     n = len(tracks)
     owners = list(map(_OWNER, pairs))
     if len(pairs) == n >= STACKED_FROM and list(map(_KIND, pairs)).count("full") == n \
@@ -283,13 +284,16 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
             if sorted(at) == list(range(n)):  # each track once
                 order = sorted(range(n), key=at.__getitem__)
         if order is not None:
-            faces = [pairs[k][1] for k in order]
+            in_order = type(order) is range
+            faces = list(map(_FACE, pairs)) if in_order else [pairs[k][1] for k in order]
             if rows is None:
                 done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in order], None,
                                     rows_out, geometry)
             else:
-                done = face_updates(x_all, p_all, faces, (), rows if type(order) is range
+                done = face_updates(x_all, p_all, faces, (), rows if in_order
                                     else rows[order], rows_out, geometry)
+            if rows_out:  # every pair's update is there (and taken from there)
+                return {}
             return dict(zip(order, done))
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
