@@ -215,7 +215,7 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
         daz = z[None, :, 0] - pred[:, None, 0]
-        wrap = geometry.may_wrap(z[:, 0])
+        wrap = geometry.wraps(z[:, 0])
         if wrap:
             daz = (daz + math.pi) % (2 * math.pi) - math.pi
         ii, jj = _nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))

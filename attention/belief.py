@@ -219,7 +219,8 @@ class Belief(LifeCycleSteps):
             else:
                 group, rows = [valid[j] for j in at], face_rows[at]
             origin = shared_origin(rows) if len(x_all) else None
-            geometry = None if origin is None else track_geometry(x_all, p_all, origin)
+            geometry = None if origin is None \
+                else track_geometry(x_all, p_all, origin, rows[:, 0])
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3], rows,
                                     geometry)

@@ -33,11 +33,17 @@ class TrackGeometry(NamedTuple):
     pht: np.ndarray
     hph: np.ndarray
     azimuth_bound: float = math.pi  # at least the largest |predicted azimuth|
+    faces_wrap: bool | None = None  # may_wrap of the faces' azimuths it was made for, if known
 
     def take(self, rows: list[int]) -> TrackGeometry:
-        """The geometry of the tracks at ``rows`` (in that order)."""
+        """The geometry of the tracks at ``rows`` (in that order), for the same faces."""
         return TrackGeometry(self.origin_m, self.predicted[rows], self.pht[rows],
-                             self.hph[rows], self.azimuth_bound)
+                             self.hph[rows], self.azimuth_bound, self.faces_wrap)
+
+    def wraps(self, azimuths: np.ndarray) -> bool:
+        """``may_wrap`` of the azimuths of all the faces it was made for (known once, for
+        the gating and the updates alike), or else of ``azimuths``."""
+        return self.may_wrap(azimuths) if self.faces_wrap is None else self.faces_wrap
 
     def may_wrap(self, azimuths: np.ndarray) -> bool:
         """Whether a difference of these (faces') azimuths and the predicted ones can reach
@@ -46,9 +52,12 @@ class TrackGeometry(NamedTuple):
             np.maximum.reduce(np.abs(azimuths)) + self.azimuth_bound < math.pi)
 
 
-def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackGeometry:
+def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray,
+                   face_azimuths: np.ndarray | None = None) -> TrackGeometry:
     """The geometry of tracks with states ``x`` (N, 6) and covariances ``p`` (N, 6, 6) seen
-    from ``origin_m`` (3,); P H' and H P H' in the one-track update's order (P H' first)."""
+    from ``origin_m`` (3,); P H' and H P H' in the one-track update's order (P H' first).
+    ``face_azimuths``: of the faces it is for, if every use takes all of them (then
+    ``wraps`` is decided once)."""
     d = x[:, :3] - origin_m
     h = np.zeros((len(x), 3, 6))
     _, rxy, rng = offset_jacobians(d, h)
@@ -58,7 +67,11 @@ def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray) -> TrackG
     predicted[:, 2] = rng
     pht = p @ h.transpose(0, 2, 1)
     bound = float(np.maximum.reduce(np.abs(predicted[:, 0]))) if len(x) else 0.0
-    return TrackGeometry(origin_m, predicted, pht, h @ pht, bound)
+    geometry = TrackGeometry(origin_m, predicted, pht, h @ pht, bound)
+    if face_azimuths is None:
+        return geometry
+    return TrackGeometry(origin_m, predicted, pht, geometry.hph, bound,
+                         geometry.may_wrap(face_azimuths))
 
 
 def shared_origin(rows: np.ndarray) -> np.ndarray | None:

@@ -188,7 +188,7 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     else:  # the innovations first, wrapped (if they can need it) for the test and update
         hx_all = geometry.predicted
         y_all = rows[:, :3] - hx_all
-        if geometry.may_wrap(rows[:, 0]):
+        if geometry.wraps(rows[:, 0]):
             y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
         off = np.abs(y_all[:, :2])
         # None: all linear, as the largest is (a nan is carried through the max, and fails)
@@ -311,6 +311,8 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     if at is not None:
         x_all, p_all, rows_out = x_all[at], p_all[at], None
         geometry = None if geometry is None else geometry.take(at)
+    if geometry is not None and geometry.faces_wrap is not None:
+        geometry = geometry._replace(faces_wrap=None)  # (for some of the faces)
     faces = [pairs[k][1] for k in full]
     if rows is None:
         done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out,
