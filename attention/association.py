@@ -134,23 +134,24 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets ``d`` (K, 3) from their
     camera: (K, 3, 3), with the horizontal distance and the range (K,); entry by entry the
     one-track ``face_jacobian``'s floats, each row of the Jacobian in one or two numpy calls.
-    Written into the first three columns of ``h`` (K, 3, >= 3) if given."""
+    Written into the first three columns of ``h`` (K, 3, >= 3; zeros) if given."""
     sq = d * d
     rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)
     r2 = rxy2 + sq[:, 2]
     rng = np.sqrt(r2)
     if h is None:
-        h = np.empty((len(d), 3, 3))
-    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (dy, dx) / rxy2
-    h[:, 0, 0] *= -1.0
-    h[:, 0, 2] = 0.0
+        h = np.zeros((len(d), 3, 3))
+    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (-dy, dx) / rxy2
     np.multiply(d[:, :2], d[:, 2:], out=h[:, 1, :2])  # -(dx, dy) dz / (r2 rxy)
     h[:, 1, :2] /= (r2 * rxy)[:, None]
-    h[:, 1, :2] *= -1.0
     np.divide(rxy, r2, out=h[:, 1, 2])
+    h[:, :2, :3] *= _JACOBIAN_SIGNS  # (exact: the signs of the first two rows at once)
     np.divide(d, rng[:, None], out=h[:, 2, :3])
     return h, rxy, rng
+
+
+_JACOBIAN_SIGNS = np.array([[-1.0, 1.0, 1.0], [-1.0, -1.0, 1.0]])
 
 
 # S (3x3 symmetric, row-major as 9) -> its cofactors c00, c11, c22, c01, c02, c12: each is

@@ -208,7 +208,7 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         else sel[:, 6:].reshape(-1, 3, 3)
     z, origin = sel[:, :3], sel[:, 3:6]
     # proportional_range: the range sd rescaled from the measured to the predicted range
-    scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
+    scale = (pred[:, 2] / z[:, 2]).clip(0.5, 2.0)[:, None]  # (minimum of maximum)
     r[:, 2, :] *= scale
     r[:, :, 2] *= scale
     if geometry is None:
