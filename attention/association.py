@@ -379,13 +379,19 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     if gated is not None:  # assign's steps on the pairs computed alone
         ii, jj, vals, ok = gated
         within = ok & (vals[0] <= gates.face)
-        found = _one_to_one(ii[within].tolist(), jj[within].tolist())  # (in row order)
+        rows_in, cols_in = ii[within].tolist(), jj[within].tolist()
+        found = _one_to_one(rows_in, cols_in)  # (in row order)
         if found is None:  # a track or a face in two gated pairs
             spread = _spread(len(tracks), len(faces), gated)
             found = _optimal(spread[0] <= gates.face, spread[1])
+        elif len(found) == len(faces):  # every face assigned, once (the usual case)
+            owners = [tracks[0]] * len(faces)
+            for i, j in found:
+                owners[j] = tracks[i]
+            return list(zip(owners, faces, repeat("full"), r))
     pairs = {j: i for i, j in found}
-    if len(pairs) == len(faces):  # every face assigned (the usual case)
-        owners = map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces))))
+    if len(pairs) == len(faces):  # every face assigned
+        owners = list(map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces)))))
         return list(zip(owners, faces, repeat("full"), r))
     d2_bearing = (spread or _spread(len(tracks), len(faces), gated))[2]
     taken = set(pairs.values())

@@ -48,8 +48,12 @@ class TrackGeometry(NamedTuple):
     def may_wrap(self, azimuths: np.ndarray) -> bool:
         """Whether a difference of these (faces') azimuths and the predicted ones can reach
         pi, so it needs wrapping (elevations, within +-pi/2 each, never do)."""
-        return len(azimuths) > 0 and not (
-            np.maximum.reduce(np.abs(azimuths)) + self.azimuth_bound < math.pi)
+        return _may_wrap(azimuths, self.azimuth_bound)
+
+
+def _may_wrap(azimuths: np.ndarray, bound: float) -> bool:
+    """``TrackGeometry.may_wrap`` with predicted azimuths within +-``bound``."""
+    return len(azimuths) > 0 and not (np.maximum.reduce(np.abs(azimuths)) + bound < math.pi)
 
 
 def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray,
@@ -67,11 +71,8 @@ def track_geometry(x: np.ndarray, p: np.ndarray, origin_m: np.ndarray,
     predicted[:, 2] = rng
     pht = p @ h.transpose(0, 2, 1)
     bound = float(np.maximum.reduce(np.abs(predicted[:, 0]))) if len(x) else 0.0
-    geometry = TrackGeometry(origin_m, predicted, pht, h @ pht, bound)
-    if face_azimuths is None:
-        return geometry
-    return TrackGeometry(origin_m, predicted, pht, geometry.hph, bound,
-                         geometry.may_wrap(face_azimuths))
+    return TrackGeometry(origin_m, predicted, pht, h @ pht, bound,
+                         None if face_azimuths is None else _may_wrap(face_azimuths, bound))
 
 
 def shared_origin(rows: np.ndarray) -> np.ndarray | None:
