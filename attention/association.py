@@ -133,7 +133,7 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets ``d`` (K, 3) from their
     camera: (K, 3, 3), with the horizontal distance and the range (K,); entry by entry the
-    one-track ``face_jacobian``'s floats, each row of the Jacobian in one or two numpy calls.
+    one-track ``face_jacobian``'s floats, an entry (or a row) of the Jacobian per numpy call.
     Written into the first three columns of ``h`` (K, 3, >= 3; zeros) if given."""
     sq = d * d
     rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
@@ -142,16 +142,21 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
     rng = np.sqrt(r2)
     if h is None:
         h = np.zeros((len(d), 3, 3))
-    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (-dy, dx) / rxy2
-    np.multiply(d[:, :2], d[:, 2:], out=h[:, 1, :2])  # -(dx, dy) dz / (r2 rxy)
-    h[:, 1, :2] /= (r2 * rxy)[:, None]
+    # entry by entry (a column of h each: cheaper than broadcasting into two of them)
+    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+    h00 = h[:, 0, 0]
+    np.divide(dy, rxy2, out=h00)  # -dy / rxy2, negated after (exact)
+    np.negative(h00, out=h00)
+    np.divide(dx, rxy2, out=h[:, 0, 1])
+    ndz, den = -dz, r2 * rxy  # -dx dz / (r2 rxy) as dx (-dz) / (r2 rxy) (exact)
+    h10, h11 = h[:, 1, 0], h[:, 1, 1]
+    np.multiply(dx, ndz, out=h10)
+    np.divide(h10, den, out=h10)
+    np.multiply(dy, ndz, out=h11)
+    np.divide(h11, den, out=h11)
     np.divide(rxy, r2, out=h[:, 1, 2])
-    h[:, :2, :3] *= _JACOBIAN_SIGNS  # (exact: the signs of the first two rows at once)
     np.divide(d, rng[:, None], out=h[:, 2, :3])
     return h, rxy, rng
-
-
-_JACOBIAN_SIGNS = np.array([[-1.0, 1.0, 1.0], [-1.0, -1.0, 1.0]])
 
 
 # S (3x3 symmetric, row-major as 9) -> its cofactors c00, c11, c22, c01, c02, c12: each is
