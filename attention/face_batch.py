@@ -56,14 +56,14 @@ def valid_faces(faces: Sequence[FaceMeasurement]
         return kept, face_arrays(kept)
     a = flat.reshape(-1, 16)
     rng, c00, c11, c22 = a[:, 3], a[:, 7], a[:, 11], a[:, 15]
-    g = a[:, _COVARIANCE_TERMS]
+    g = a.T[_COVARIANCE_TERMS]  # a row of all the faces' each
     sym = _SYMMETRY
     with np.errstate(all="ignore"):
         ok = (np.logical_and.reduce((a > _LOW) & (a <= _HIGH), axis=1)
               & ((1e-5 * rng) ** 2 <= c22) & (c22 <= rng**2)
               # symmetric: c00, c11 and c22 are positive here, their abs() themselves
-              & np.logical_and.reduce(np.abs(g[:, sym:sym + 3] - g[:, sym + 3:])
-                                      <= (1e-9 * (c00 + c11 + c22))[:, None], axis=1)
+              & np.logical_and.reduce(np.abs(g[sym:sym + 3] - g[sym + 3:])
+                                      <= 1e-9 * (c00 + c11 + c22), axis=0)
               & minors_above_floor(g))
     keep = ok.tolist()
     if all(keep):

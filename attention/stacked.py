@@ -101,18 +101,18 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
     p36 = p.reshape(-1, 36)
-    g = p36[:, _HEALTH_TERMS]  # every entry the tests read, in one gather
+    g = p36.T[_HEALTH_TERMS]  # every entry the tests read, a row of all the tracks' each
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
-                & (np.minimum.reduce(g[:, _MINOR_TERMS:], axis=1) > 0.0)
+                & (np.minimum.reduce(g[_MINOR_TERMS:], axis=0) > 0.0)
                 & minors_above_floor(g))
 
 
 # of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
 # a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
 # a[left] a[right], in pairs whose differences are those minors; then the first row and
-# a22: the columns ``minors_above_floor`` reads, gathered at once
+# a22: the entries ``minors_above_floor`` reads, gathered at once
 _LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
 _RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
 MINOR_COLUMNS = np.concatenate([_LEFT, _RIGHT, [0, 1, 2, 8]])
@@ -126,19 +126,20 @@ _HEALTH_TERMS = np.concatenate([_POSITION[MINOR_COLUMNS], [0, 7, 14, 21, 28, 35]
 def minors_above_floor(g: np.ndarray) -> np.ndarray:
     """Whether the leading minors of the correlation matrices of K 3x3 matrices exceed
     ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
-    checked here), given their ``MINOR_COLUMNS`` as the first columns of ``g`` (K, >= 20)."""
-    products = g[:, :8] * g[:, 8:16]
-    minors = products[:, 0::2] - products[:, 1::2]  # leading 2x2, then the first row's
-    d01 = products[:, 0]
-    t = g[:, 16:19] * minors[:, 1:]
+    checked here), given their ``MINOR_COLUMNS`` as the first rows of ``g`` (>= 20, K):
+    an entry's row of all K matrices (contiguous, cheaper than a column each)."""
+    products = g[:8] * g[8:16]
+    minors = products[0::2] - products[1::2]  # leading 2x2, then the first row's
+    d01 = products[0]
+    t = g[16:19] * minors[1:]
     # both above the floor when the lesser is (a nan is carried through, and fails)
-    return np.minimum(minors[:, 0] / d01,
-                      (t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * g[:, 19])) > MIN_CORRELATION_DET
+    return np.minimum(minors[0] / d01,
+                      (t[0] - t[1] + t[2]) / (d01 * g[19])) > MIN_CORRELATION_DET
 
 
 def conditioned_minors(a: np.ndarray) -> np.ndarray:
     """``minors_above_floor`` of (K, >= 9) matrices (row-major in the first 9 columns)."""
-    return minors_above_floor(a[:, MINOR_COLUMNS])
+    return minors_above_floor(a.T[MINOR_COLUMNS])
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
