@@ -172,6 +172,7 @@ _BEARING_WEIGHTS = np.array([1.0, -2.0, 1.0])
 # y1 y1): each gathered at once
 _S_TERMS = np.concatenate([_COFACTORS, _BEARING_S])
 _PRODUCTS = np.array([[0, 1, 2, 0, 0, 1, 0, 0, 1], [0, 1, 2, 1, 2, 2, 0, 1, 1]]).ravel()
+_S00, _S01, _S02 = (_S_TERMS.tolist().index(k) for k in range(3))  # rows of S[0, :]
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -274,19 +275,20 @@ def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray
         if wrap:
             y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-        terms = s[:, _S_TERMS]
-        g = terms[:, :24].reshape(-1, 4, 6)
-        c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
-        det = s[:, 0] * c[:, 0] + s[:, 1] * c[:, 3] + s[:, 2] * c[:, 4]  # (in add.reduce's order)
-        yy = y[:, _PRODUCTS].reshape(-1, 2, 9)
-        q = yy[:, 0] * yy[:, 1]  # the cofactors' six, then the bearing's three
+        # (as rows of all the pairs' each: contiguous operands)
+        terms = s.T[_S_TERMS]
+        c = terms[0:6] * terms[6:12] - terms[12:18] * terms[18:24]  # c00 c11 c22 c01 c02 c12
+        s00, s01, s02 = terms[_S00], terms[_S01], terms[_S02]
+        det = s00 * c[0] + s01 * c[3] + s02 * c[4]  # (in add.reduce's order)
+        yy = y.T[_PRODUCTS]
+        q = yy[:9] * yy[9:]  # the cofactors' six, then the bearing's three
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        d2 = np.divide((q[:, :6] * c) @ _D2_WEIGHTS, det, out=vals[0])
-        bearing_terms = q[:, 6:] * terms[:, 24:]
-        d2_bearing = np.divide(bearing_terms @ _BEARING_WEIGHTS, c[:, 2], out=vals[2])
+        # (the weighted sums as before: of the pairs' rows, the same floats)
+        d2 = np.divide(np.ascontiguousarray((q[:6] * c).T) @ _D2_WEIGHTS, det, out=vals[0])
+        d2_bearing = np.divide(_BEARING_WEIGHTS @ (q[6:] * terms[24:]), c[2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
-        ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
+        ok = (np.isfinite(cost) & (np.minimum(c[2], s00) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
     return ii, jj, vals, ok
 
