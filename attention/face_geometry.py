@@ -21,6 +21,7 @@ from attention.association import _COFACTORS, offset_jacobians
 # the adjugate of a symmetric 3x3 matrix, row-major: c00 c01 c02 / c01 c11 c12 / c02 c12 c22
 # of association's cofactor terms (a product difference each)
 _ADJUGATE_TERMS = _COFACTORS.reshape(4, 6)[:, [0, 3, 4, 3, 1, 5, 4, 5, 2]].ravel()
+_S00, _S01, _S02 = (_ADJUGATE_TERMS.tolist().index(k) for k in range(3))  # rows of S[0, :]
 
 
 class TrackGeometry(NamedTuple):
@@ -89,13 +90,11 @@ def symmetric_inverse(s: np.ndarray) -> np.ndarray | None:
     """The inverses of symmetric 3x3 matrices ``s`` (K, 3, 3) by their cofactors (a few
     numpy calls, not a LAPACK call per matrix); None if any determinant is not positive
     and finite (``s`` is then no covariance: the caller takes another way)."""
-    s9 = s.reshape(-1, 9)
-    g = s9[:, _ADJUGATE_TERMS].reshape(-1, 4, 9)
-    adj = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # row-major; its first row c00, c01, c02
-    first = s9[:, :3] * adj[:, :3]
-    det = first[:, 0] + first[:, 1] + first[:, 2]  # (in add.reduce's order)
+    g = s.reshape(-1, 9).T[_ADJUGATE_TERMS]  # a row of all the matrices' each (contiguous)
+    adj = g[0:9] * g[9:18] - g[18:27] * g[27:36]  # row-major; its first row c00, c01, c02
+    det = g[_S00] * adj[0] + g[_S01] * adj[1] + g[_S02] * adj[2]  # (in add.reduce's order)
     # every determinant in (0, inf): the least above 0, the largest below inf (a nan is
     # carried through by both reductions, and compares False)
     if len(det) and not (np.minimum.reduce(det) > 0.0 and np.maximum.reduce(det) < math.inf):
         return None
-    return adj.reshape(-1, 3, 3) / det[:, None, None]
+    return np.ascontiguousarray((adj / det).T).reshape(-1, 3, 3)
