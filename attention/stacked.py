@@ -195,9 +195,9 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         # None: all linear, as the largest is (a nan is carried through the max, and fails)
         linear = None if len(off) and np.maximum.reduce(off, axis=None) <= LINEAR_BEARING_RAD \
             else np.maximum.reduce(off, axis=1) <= LINEAR_BEARING_RAD
-    if linear is None or np.logical_and.reduce(linear):
+    if linear is None or all(linear.tolist()):
         idx: list[int] = list(range(len(faces)))
-        x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
+        x0, p0, sel, pred = x, p, rows, hx_all
     else:
         idx = np.flatnonzero(linear).tolist()
         if not idx:
@@ -205,13 +205,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx_all[idx]
         if geometry is not None:
             geometry, y_all = geometry.take(idx), y_all[idx]
-    r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
-        else sel[:, 6:].reshape(-1, 3, 3)
+    # R as a row of all the faces' each of its entries (a copy, contiguous: rescaled here)
+    r_rows = np.array([covs[k] for k in idx], dtype=float).reshape(-1, 9).T.copy() \
+        if covs_given else sel[:, 6:].T.copy()
     z, origin = sel[:, :3], sel[:, 3:6]
     # proportional_range: the range sd rescaled from the measured to the predicted range
-    scale = (pred[:, 2] / z[:, 2]).clip(0.5, 2.0)[:, None]  # (minimum of maximum)
-    r[:, 2, :] *= scale
-    r[:, :, 2] *= scale
+    scale = (pred[:, 2] / z[:, 2]).clip(0.5, 2.0)  # (minimum of maximum)
+    r_rows[6:9] *= scale  # R's range row, then its range column (the variance twice)
+    r_rows[2::3] *= scale
+    r = r_rows.T.reshape(-1, 3, 3)
     if geometry is None:
         h = _face_jacobians(x0, origin)
         pht = p0 @ h.transpose(0, 2, 1)
