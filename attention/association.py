@@ -263,7 +263,7 @@ def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.divmod(np.flatnonzero(mask), mask.shape[1])
 
 
-NONZERO_FLAT_FROM = 2000
+NONZERO_FLAT_FROM = 1000
 
 
 def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray,
