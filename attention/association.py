@@ -283,7 +283,8 @@ def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray
         yy = y.T[_PRODUCTS]
         q = yy[:9] * yy[9:]  # the cofactors' six, then the bearing's three
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        # (the weighted sums as before: of the pairs' rows, the same floats)
+        # d2's weighted sum over each pair's row, a (K, 6) product as before (over the
+        # (6, K) rows it rounds otherwise); the bearing's three terms round alike either way
         d2 = np.divide(np.ascontiguousarray((q[:6] * c).T) @ _D2_WEIGHTS, det, out=vals[0])
         d2_bearing = np.divide(_BEARING_WEIGHTS @ (q[6:] * terms[24:]), c[2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
