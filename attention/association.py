@@ -133,21 +133,27 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d(azimuth, elevation, range) / d(x, y, z) of points at offsets ``d`` (K, 3) from their
     camera: (K, 3, 3), with the horizontal distance and the range (K,); entry by entry the
-    one-track ``face_jacobian``'s floats, each row of the Jacobian in one or two numpy calls.
-    Written into the first three columns of ``h`` (K, 3, >= 3) if given."""
+    one-track ``face_jacobian``'s floats, an entry (or a row) of the Jacobian per numpy call.
+    Written into the first three columns of ``h`` (K, 3, >= 3; zeros) if given."""
     sq = d * d
     rxy2 = np.maximum(sq[:, 0] + sq[:, 1], 1e-12)
     rxy = np.sqrt(rxy2)
     r2 = rxy2 + sq[:, 2]
     rng = np.sqrt(r2)
     if h is None:
-        h = np.empty((len(d), 3, 3))
-    np.divide(d[:, 1::-1], rxy2[:, None], out=h[:, 0, :2])  # (dy, dx) / rxy2
-    h[:, 0, 0] *= -1.0
-    h[:, 0, 2] = 0.0
-    np.multiply(d[:, :2], d[:, 2:], out=h[:, 1, :2])  # -(dx, dy) dz / (r2 rxy)
-    h[:, 1, :2] /= (r2 * rxy)[:, None]
-    h[:, 1, :2] *= -1.0
+        h = np.zeros((len(d), 3, 3))
+    # entry by entry (a column of h each: cheaper than broadcasting into two of them)
+    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+    h00 = h[:, 0, 0]
+    np.divide(dy, rxy2, out=h00)  # -dy / rxy2, negated after (exact)
+    np.negative(h00, out=h00)
+    np.divide(dx, rxy2, out=h[:, 0, 1])
+    ndz, den = -dz, r2 * rxy  # -dx dz / (r2 rxy) as dx (-dz) / (r2 rxy) (exact)
+    h10, h11 = h[:, 1, 0], h[:, 1, 1]
+    np.multiply(dx, ndz, out=h10)
+    np.divide(h10, den, out=h10)
+    np.multiply(dy, ndz, out=h11)
+    np.divide(h11, den, out=h11)
     np.divide(rxy, r2, out=h[:, 1, 2])
     np.divide(d, rng[:, None], out=h[:, 2, :3])
     return h, rxy, rng
@@ -157,12 +163,16 @@ def offset_jacobians(d: np.ndarray, h: np.ndarray | None = None
 # S[a] S[b] - S[c] S[d] with (a, b, c, d) the columns of these index rows
 _COFACTORS = np.array([[4, 0, 0, 2, 1, 1], [8, 8, 4, 5, 5, 2],
                        [5, 2, 1, 1, 2, 0], [5, 2, 1, 8, 4, 5]]).ravel()
-_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).ravel()  # y_a y_b of those
-_DET_TERMS = np.array([0, 3, 4])  # c00, c01, c02 of those: det = S[0, :] . (c00, c01, c02)
 _D2_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # y' adj(S) y = these . (q * c)
 # the bearing's y' adj(S_2x2) y = y0^2 S11 - 2 y0 y1 S01 + y1^2 S00: products q, S, weights
-_BEARING_Q, _BEARING_S = np.array([0, 3, 1]), np.array([4, 1, 0])
+_BEARING_S = np.array([4, 1, 0])
 _BEARING_WEIGHTS = np.array([1.0, -2.0, 1.0])
+# S's columns for the cofactors, then the bearing's; the products y_a y_b: those of the
+# cofactors (y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2), then the bearing's (y0 y0, y0 y1,
+# y1 y1): each gathered at once
+_S_TERMS = np.concatenate([_COFACTORS, _BEARING_S])
+_PRODUCTS = np.array([[0, 1, 2, 0, 0, 1, 0, 0, 1], [0, 1, 2, 1, 2, 2, 0, 1, 1]]).ravel()
+_S00, _S01, _S02 = (_S_TERMS.tolist().index(k) for k in range(3))  # rows of S[0, :]
 
 
 def face_gating(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: np.ndarray,
@@ -195,7 +205,7 @@ def _spread(n: int, m: int, pairs: GatedPairs | None
     out.fill(math.inf)
     if pairs is not None:
         ii, jj, vals, ok = pairs
-        if np.logical_and.reduce(ok):
+        if all(ok.tolist()):
             out[:, ii, jj] = vals
         else:
             out[:, ii[ok], jj[ok]] = vals[:, ok]
@@ -212,10 +222,10 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         # (the tracks' states and the faces are finite here: no errstate needed)
         pred, hph = geometry.predicted, geometry.hph
         daz = z[None, :, 0] - pred[:, None, 0]
-        wrap = geometry.may_wrap(z[:, 0])
+        wrap = geometry.wraps(z[:, 0])
         if wrap:
             daz = (daz + math.pi) % (2 * math.pi) - math.pi
-        ii, jj = np.nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
+        ii, jj = _nonzero(daz * daz <= max_gate * (hph[:, None, 0, 0] + r[None, :, 0, 0]))
         if ii.size == 0:
             return None
         s = (hph[ii] + r[jj]).reshape(-1, 9)
@@ -234,7 +244,7 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         # h_b P01 + h_b^2 P11 with h_a = -sy, h_b = sx
         s_az = (sy2 * p[:, None, 0] - (2.0 * sy) * sx * p[:, None, 1]
                 + sx2 * p[:, None, 4]) / (rxy2 * rxy2) + r[None, :, 0, 0]
-        ii, jj = np.nonzero(daz * daz <= max_gate * s_az)
+        ii, jj = _nonzero(daz * daz <= max_gate * s_az)
         if ii.size == 0:
             return None
         d = positions_m[ii] - origins_m[jj]  # (K, 3)
@@ -243,6 +253,17 @@ def _gated_pairs(positions_m: np.ndarray, position_covs: np.ndarray, origins_m: 
         y = z[jj] - np.column_stack((np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[:, 2], rxy),
                                      rng))
     return _pair_distances(ii, jj, s, y)
+
+
+def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of an (N, M) mask: for a big one by the flat indices (numpy's
+    multi-index costs more than the division from some thousand entries on)."""
+    if mask.size < NONZERO_FLAT_FROM:
+        return np.nonzero(mask)  # type: ignore[return-value]
+    return np.divmod(np.flatnonzero(mask), mask.shape[1])
+
+
+NONZERO_FLAT_FROM = 1000
 
 
 def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray,
@@ -254,18 +275,21 @@ def _pair_distances(ii: np.ndarray, jj: np.ndarray, s: np.ndarray, y: np.ndarray
         if wrap:
             y[:, :2] = (y[:, :2] + math.pi) % (2.0 * math.pi) - math.pi
         # S^-1 by cofactors (S symmetric 3x3): cheaper than batched solves for few pairs
-        g = s[:, _COFACTORS].reshape(-1, 4, 6)
-        c = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # c00, c11, c22, c01, c02, c12
-        det = np.add.reduce(s[:, :3] * c[:, _DET_TERMS], axis=1)
-        yy = y[:, _PRODUCTS].reshape(-1, 2, 6)
-        q = yy[:, 0] * yy[:, 1]  # y0 y0, y1 y1, y2 y2, y0 y1, y0 y2, y1 y2
+        # (as rows of all the pairs' each: contiguous operands)
+        terms = s.T[_S_TERMS]
+        c = terms[0:6] * terms[6:12] - terms[12:18] * terms[18:24]  # c00 c11 c22 c01 c02 c12
+        s00, s01, s02 = terms[_S00], terms[_S01], terms[_S02]
+        det = s00 * c[0] + s01 * c[3] + s02 * c[4]  # (in add.reduce's order)
+        yy = y.T[_PRODUCTS]
+        q = yy[:9] * yy[9:]  # the cofactors' six, then the bearing's three
         vals = np.empty((3, len(ii)))  # d2, cost, bearing d2
-        d2 = np.divide((q * c) @ _D2_WEIGHTS, det, out=vals[0])
-        bearing_terms = q[:, _BEARING_Q] * s[:, _BEARING_S]
-        d2_bearing = np.divide(bearing_terms @ _BEARING_WEIGHTS, c[:, 2], out=vals[2])
+        # d2's weighted sum over each pair's row, a (K, 6) product as before (over the
+        # (6, K) rows it rounds otherwise); the bearing's three terms round alike either way
+        d2 = np.divide(np.ascontiguousarray((q[:6] * c).T) @ _D2_WEIGHTS, det, out=vals[0])
+        d2_bearing = np.divide(_BEARING_WEIGHTS @ (q[6:] * terms[24:]), c[2], out=vals[2])
         cost = np.add(d2, np.log(det), out=vals[1])
         # a finite cost has det S > 0 (its log is finite)
-        ok = (np.isfinite(cost) & (np.minimum(c[:, 2], s[:, 0]) > 0.0)
+        ok = (np.isfinite(cost) & (np.minimum(c[2], s00) > 0.0)
               & (np.minimum(d2, d2_bearing) >= 0.0))
     return ii, jj, vals, ok
 
@@ -363,13 +387,19 @@ def associate_faces(all_tracks: list[Track], faces: list[FaceMeasurement], gates
     if gated is not None:  # assign's steps on the pairs computed alone
         ii, jj, vals, ok = gated
         within = ok & (vals[0] <= gates.face)
-        found = _one_to_one(ii[within].tolist(), jj[within].tolist())  # (in row order)
+        rows_in, cols_in = ii[within].tolist(), jj[within].tolist()
+        found = _one_to_one(rows_in, cols_in)  # (in row order)
         if found is None:  # a track or a face in two gated pairs
             spread = _spread(len(tracks), len(faces), gated)
             found = _optimal(spread[0] <= gates.face, spread[1])
+        elif len(found) == len(faces):  # every face assigned, once (the usual case)
+            owners = [tracks[0]] * len(faces)
+            for i, j in found:
+                owners[j] = tracks[i]
+            return list(zip(owners, faces, repeat("full"), r))
     pairs = {j: i for i, j in found}
-    if len(pairs) == len(faces):  # every face assigned (the usual case)
-        owners = map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces))))
+    if len(pairs) == len(faces):  # every face assigned
+        owners = list(map(tracks.__getitem__, map(pairs.__getitem__, range(len(faces)))))
         return list(zip(owners, faces, repeat("full"), r))
     d2_bearing = (spread or _spread(len(tracks), len(faces), gated))[2]
     taken = set(pairs.values())

@@ -61,7 +61,7 @@ Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 STATUSES = ("tentative", "confirmed", "lost")
 # of every track (or face) at once, at C speed
-_ID, _CAMERA = attrgetter("id"), attrgetter("camera")
+_ID, _CAMERA, _MOUTH = attrgetter("id"), attrgetter("camera"), attrgetter("mouth_activity")
 
 
 @dataclass(frozen=True)
@@ -203,6 +203,7 @@ class Belief(LifeCycleSteps):
         unwritten = stacked is not None
         pos = predicted = np.ascontiguousarray(x_all[:, :3])
         hit: set[int] = set()
+        every_hit = False  # (then every track, of this batch's ones too, is in hit)
         by_camera: dict[str, list[int]] = {}
         cameras = list(map(_CAMERA, valid))
         if cameras and cameras.count(cameras[0]) == len(cameras):  # the usual case: one
@@ -219,7 +220,8 @@ class Belief(LifeCycleSteps):
             else:
                 group, rows = [valid[j] for j in at], face_rows[at]
             origin = shared_origin(rows) if len(x_all) else None
-            geometry = None if origin is None else track_geometry(x_all, p_all, origin)
+            geometry = None if origin is None \
+                else track_geometry(x_all, p_all, origin, rows[:, 0])
             pairs = associate_faces(self._tracks, group, self.gates,
                                     self.counts["face_batches"], pos, p_all[:, :3, :3], rows,
                                     geometry)
@@ -229,9 +231,9 @@ class Belief(LifeCycleSteps):
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
                 write_states(self._tracks, rows_out[2], rows_out[3])  # (in order)
-                unwritten = False
+                unwritten, every_hit = False, True
                 hit.update(map(_ID, self._tracks))
-                mouths = [m.mouth_activity for _, m, _, _ in pairs]
+                mouths = list(map(_MOUTH, group))  # (the pairs' faces, in order)
                 if mouths.count(None) < len(mouths):
                     for (tr, _, _, _), mouth in zip(pairs, mouths):
                         if mouth is not None:
@@ -271,12 +273,14 @@ class Belief(LifeCycleSteps):
             write_states(old, x_all, p_all)
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
         # track was hit, nobody needs it)
-        seen = np.zeros(len(old), dtype=bool)
-        if not hit.issuperset(map(_ID, old)):
+        seen = None
+        if not every_hit and not hit.issuperset(map(_ID, old)):
             fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
+            in_view = np.zeros(len(old), dtype=bool)
             for v in views:
-                seen = seen | (v.sees_many(predicted) & ~hidden_behind(
+                in_view = in_view | (v.sees_many(predicted) & ~hidden_behind(
                     predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
+            seen = in_view.tolist()
         self._life_cycle(stamp_s, old, hit, seen)
 
     def _new_track(self, stamp_s: float, m: FaceMeasurement) -> Track | None:

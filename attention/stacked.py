@@ -37,7 +37,7 @@ Rows = tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]
 _T_S, _LAST_SEEN_S = attrgetter("t_s"), attrgetter("last_seen_s")
 _KF, _KF_X, _KF_P = attrgetter("kf"), attrgetter("kf.x"), attrgetter("kf.P")
 _UNSEEN = attrgetter("unseen_speaker")
-_OWNER, _KIND = itemgetter(0), itemgetter(2)
+_OWNER, _FACE, _KIND = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
@@ -81,7 +81,8 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
             xs = np.array([tr.kf.x for tr in group])
             ps = np.array([tr.kf.P for tr in group])
         x = (f @ xs[..., None])[..., 0]
-        p = f @ ps @ f.T + q
+        fp = f @ ps  # (F P) F' then as one product of all the rows: the same floats
+        p = (fp.reshape(-1, 6) @ f.T).reshape(fp.shape) + q
         if write or not stacked:
             write_states(group, x, p)
         for tr in group:
@@ -100,41 +101,45 @@ def healthy_all(x: np.ndarray, p: np.ndarray) -> np.ndarray:
     positive velocity diagonal and a well-conditioned position block (the same leading
     minors of the correlation matrix). A boolean array (N,)."""
     p36 = p.reshape(-1, 36)
-    a = p36[:, _HEALTH]  # the position block row by row, then the velocity variances
+    g = p36.T[_HEALTH_TERMS]  # every entry the tests read, a row of all the tracks' each
     with np.errstate(all="ignore"):
         # the sum is finite only if every entry is (nan and inf propagate), as in healthy
         return (np.isfinite(np.add.reduce(p36, axis=1) + np.add.reduce(x, axis=1))
-                & (np.minimum.reduce(a[:, _VARIANCES], axis=1) > 0.0)
-                & conditioned_minors(a))
-
-
-# of a 6x6 matrix as 36: the 3x3 position block row-major, then the velocity diagonal; the
-# six variances among those
-_HEALTH = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14, 21, 28, 35])
-_VARIANCES = np.array([0, 4, 8, 9, 10, 11])
+                & (np.minimum.reduce(g[_MINOR_TERMS:], axis=0) > 0.0)
+                & minors_above_floor(g))
 
 
 # of a 3x3 matrix (row-major as 9), the products a00 a11, a01 a10 (the leading 2x2 minor),
 # a11 a22, a12 a21, a10 a22, a12 a20, a10 a21, a11 a20 (the minors of the first row) as
-# a[left] a[right], in pairs whose differences are those minors; both gathered at once
+# a[left] a[right], in pairs whose differences are those minors; then the first row and
+# a22: the entries ``minors_above_floor`` reads, gathered at once
 _LEFT = np.array([0, 1, 4, 5, 3, 5, 3, 4])
 _RIGHT = np.array([4, 3, 8, 7, 8, 6, 7, 6])
-_FACTORS = np.concatenate([_LEFT, _RIGHT])
+MINOR_COLUMNS = np.concatenate([_LEFT, _RIGHT, [0, 1, 2, 8]])
+_MINOR_TERMS = len(MINOR_COLUMNS)
 _DIAGONAL = np.array([0, 4, 8])
+# of a 6x6 matrix as 36: the position block's MINOR_COLUMNS, then the six variances
+_POSITION = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14])
+_HEALTH_TERMS = np.concatenate([_POSITION[MINOR_COLUMNS], [0, 7, 14, 21, 28, 35]])
+
+
+def minors_above_floor(g: np.ndarray) -> np.ndarray:
+    """Whether the leading minors of the correlation matrices of K 3x3 matrices exceed
+    ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s floats; the diagonal is not
+    checked here), given their ``MINOR_COLUMNS`` as the first rows of ``g`` (>= 20, K):
+    an entry's row of all K matrices (contiguous, cheaper than a column each)."""
+    products = g[:8] * g[8:16]
+    minors = products[0::2] - products[1::2]  # leading 2x2, then the first row's
+    d01 = products[0]
+    t = g[16:19] * minors[1:]
+    # both above the floor when the lesser is (a nan is carried through, and fails)
+    return np.minimum(minors[0] / d01,
+                      (t[0] - t[1] + t[2]) / (d01 * g[19])) > MIN_CORRELATION_DET
 
 
 def conditioned_minors(a: np.ndarray) -> np.ndarray:
-    """The leading minors of the correlation matrices of (K, >= 9) matrices (row-major in
-    the first 9 columns) exceed ``MIN_CORRELATION_DET`` (``track.well_conditioned``'s
-    floats; the diagonal is not checked here)."""
-    factors = a[:, _FACTORS]
-    products = factors[:, :8] * factors[:, 8:]
-    minors = products[:, 0::2] - products[:, 1::2]  # leading 2x2, then the first row's
-    d01 = products[:, 0]
-    t = a[:, :3] * minors[:, 1:]
-    # both above the floor when the lesser is (a nan is carried through, and fails)
-    return np.minimum(minors[:, 0] / d01,
-                      (t[:, 0] - t[:, 1] + t[:, 2]) / (d01 * a[:, 8])) > MIN_CORRELATION_DET
+    """``minors_above_floor`` of (K, >= 9) matrices (row-major in the first 9 columns)."""
+    return minors_above_floor(a.T[MINOR_COLUMNS])
 
 
 def well_conditioned_all(a: np.ndarray) -> np.ndarray:
@@ -184,15 +189,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     else:  # the innovations first, wrapped (if they can need it) for the test and update
         hx_all = geometry.predicted
         y_all = rows[:, :3] - hx_all
-        if geometry.may_wrap(rows[:, 0]):
+        if geometry.wraps(rows[:, 0]):
             y_all[:, :2] = (y_all[:, :2] + math.pi) % TWO_PI - math.pi
         off = np.abs(y_all[:, :2])
         # None: all linear, as the largest is (a nan is carried through the max, and fails)
         linear = None if len(off) and np.maximum.reduce(off, axis=None) <= LINEAR_BEARING_RAD \
             else np.maximum.reduce(off, axis=1) <= LINEAR_BEARING_RAD
-    if linear is None or np.logical_and.reduce(linear):
+    if linear is None or all(linear.tolist()):
         idx: list[int] = list(range(len(faces)))
-        x0, p0, sel, pred = x, p, rows.copy(), hx_all  # a copy: R is rescaled below
+        x0, p0, sel, pred = x, p, rows, hx_all
     else:
         idx = np.flatnonzero(linear).tolist()
         if not idx:
@@ -200,13 +205,15 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
         x0, p0, sel, pred = x[idx], p[idx], rows[idx], hx_all[idx]
         if geometry is not None:
             geometry, y_all = geometry.take(idx), y_all[idx]
-    r = np.array([covs[k] for k in idx], dtype=float) if covs_given \
-        else sel[:, 6:].reshape(-1, 3, 3)
+    # R as a row of all the faces' each of its entries (a copy, contiguous: rescaled here)
+    r_rows = np.array([covs[k] for k in idx], dtype=float).reshape(-1, 9).T.copy() \
+        if covs_given else sel[:, 6:].T.copy()
     z, origin = sel[:, :3], sel[:, 3:6]
     # proportional_range: the range sd rescaled from the measured to the predicted range
-    scale = np.minimum(np.maximum(pred[:, 2] / z[:, 2], 0.5), 2.0)[:, None]
-    r[:, 2, :] *= scale
-    r[:, :, 2] *= scale
+    scale = (pred[:, 2] / z[:, 2]).clip(0.5, 2.0)  # (minimum of maximum)
+    r_rows[6:9] *= scale  # R's range row, then its range column (the variance twice)
+    r_rows[2::3] *= scale
+    r = r_rows.T.reshape(-1, 3, 3)
     if geometry is None:
         h = _face_jacobians(x0, origin)
         pht = p0 @ h.transpose(0, 2, 1)
@@ -227,13 +234,13 @@ def face_updates(x: np.ndarray, p: np.ndarray, faces: Sequence[FaceMeasurement],
     x1 = x0 + (k_gain @ y[..., None])[..., 0]
     p1 = p0 - k_gain @ pht.transpose(0, 2, 1)
     p1 = 0.5 * (p1 + p1.transpose(0, 2, 1))
-    ok = healthy_all(x1, p1)
+    ok = healthy_all(x1, p1).tolist()
     xv, pv = list(x1), list(p1)
-    if len(idx) == len(faces) and np.logical_and.reduce(ok):  # every pair, all healthy
+    if len(idx) == len(faces) and all(ok):  # every pair, all healthy
         if rows_out is not None:
             rows_out.extend((x1, p1, xv, pv))
         return list(zip(xv, pv))
-    for k, xj, pj, good in zip(idx, xv, pv, ok.tolist()):
+    for k, xj, pj, good in zip(idx, xv, pv, ok):
         out[k] = (xj, pj) if good else None
     return out
 
@@ -263,8 +270,9 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     states and covariances of ``tracks`` stacked, in order; ``rows`` the pairs' faces'
     ``face_arrays`` (a pair per face, in order), if the caller has them; ``rows_out`` as in
     ``face_updates``, when the pairs update every track (then in the tracks' order, whatever
-    the pairs' order); ``geometry`` the tracks' ``face_geometry.track_geometry``, in order,
-    if the faces share an origin."""
+    the pairs' order; if it gets every pair's update, the dict returned is empty);
+    ``geometry`` the tracks' ``face_geometry.track_geometry``, in order, if the faces share an
+    origin."""
     n = len(tracks)
     owners = list(map(_OWNER, pairs))
     if len(pairs) == n >= STACKED_FROM and list(map(_KIND, pairs)).count("full") == n \
@@ -279,13 +287,16 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
             if sorted(at) == list(range(n)):  # each track once
                 order = sorted(range(n), key=at.__getitem__)
         if order is not None:
-            faces = [pairs[k][1] for k in order]
+            in_order = type(order) is range
+            faces = list(map(_FACE, pairs)) if in_order else [pairs[k][1] for k in order]
             if rows is None:
                 done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in order], None,
                                     rows_out, geometry)
             else:
-                done = face_updates(x_all, p_all, faces, (), rows if type(order) is range
+                done = face_updates(x_all, p_all, faces, (), rows if in_order
                                     else rows[order], rows_out, geometry)
+            if rows_out:  # every pair's update is there (and taken from there)
+                return {}
             return dict(zip(order, done))
     full = [k for k, (tr, _, kind, _) in enumerate(pairs)
             if kind == "full" and tr is not None and not tr.unseen_speaker]
@@ -303,6 +314,8 @@ def camera_updates(tracks: Sequence[Track], pairs: Sequence[Pairing], x_all: np.
     if at is not None:
         x_all, p_all, rows_out = x_all[at], p_all[at], None
         geometry = None if geometry is None else geometry.take(at)
+    if geometry is not None and geometry.faces_wrap is not None:
+        geometry = geometry._replace(faces_wrap=None)  # (for some of the faces)
     faces = [pairs[k][1] for k in full]
     if rows is None:
         done = face_updates(x_all, p_all, faces, [pairs[k][3] for k in full], None, rows_out,
