@@ -16,11 +16,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from attention.association import _COFACTORS, offset_jacobians
+from attention.gating import COFACTORS, offset_jacobians
 
 # the adjugate of a symmetric 3x3 matrix, row-major: c00 c01 c02 / c01 c11 c12 / c02 c12 c22
 # of association's cofactor terms (a product difference each)
-_ADJUGATE_TERMS = _COFACTORS.reshape(4, 6)[:, [0, 3, 4, 3, 1, 5, 4, 5, 2]].ravel()
+_ADJUGATE_TERMS = COFACTORS.reshape(4, 6)[:, [0, 3, 4, 3, 1, 5, 4, 5, 2]].ravel()
 _S00, _S01, _S02 = (_ADJUGATE_TERMS.tolist().index(k) for k in range(3))  # rows of S[0, :]
 
 

@@ -18,8 +18,9 @@ from operator import attrgetter, is_, itemgetter
 
 import numpy as np
 
-from attention.association import Pairing, face_arrays, offset_jacobians
+from attention.association import Pairing, face_arrays
 from attention.face_geometry import TrackGeometry, symmetric_inverse
+from attention.gating import offset_jacobians
 from attention.track import (
     COAST_AFTER_S,
     LINEAR_BEARING_RAD,

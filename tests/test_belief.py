@@ -13,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.sim.scenarios import LOOK_UP, microphone_pose, sound_measurement
-from attention.association import assign, face_gating, gate_threshold, greedy_assign
+from attention.association import assign, gate_threshold, greedy_assign
 from attention.belief import Belief, PersonEstimate
+from attention.gating import face_gating
 from attention.track import (
     cone_hx,
     cone_jacobian,

@@ -16,13 +16,12 @@ from attention.association import (
     assign,
     associate_faces,
     face_arrays,
-    face_gating,
     face_position,
-    offset_jacobians,
     valid_face,
 )
 from attention.face_batch import valid_faces
 from attention.face_geometry import track_geometry
+from attention.gating import face_gating, offset_jacobians
 from attention.stacked import face_updates, predict_all
 from attention.track import MotionModel, Track, face_jacobian
 from config import load_config

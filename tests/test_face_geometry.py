@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 
-from attention.association import RANGE_GATE_INFLATION, face_arrays, face_gating
+from attention.association import RANGE_GATE_INFLATION, face_arrays
 from attention.belief import Belief
 from attention.face_geometry import shared_origin, symmetric_inverse, track_geometry
+from attention.gating import face_gating
 from attention.stacked import face_updates, predict_all
 from attention.track import face_hx, face_jacobian, face_residual
 from tests.test_belief import DT, SETTINGS, face, wide
