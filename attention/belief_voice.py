@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 
-from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track, cone_hx
+from attention.measurement_models import cone_hx
+from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track
 from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
 from config.schema import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement

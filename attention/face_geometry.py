@@ -26,7 +26,7 @@ _S00, _S01, _S02 = (_ADJUGATE_TERMS.tolist().index(k) for k in range(3))  # rows
 
 class TrackGeometry(NamedTuple):
     """Per track (N of them) seen from ``origin_m``: ``predicted`` (N, 3) azimuth, elevation,
-    range; ``pht`` (N, 6, 3) P H'; ``hph`` (N, 3, 3) H P H' (H = ``track.face_jacobian``).
+    range; ``pht`` (N, 6, 3) P H'; ``hph`` (N, 3, 3) H P H' (H = ``measurement_models.face_jacobian``).
     A named tuple: made once or twice per batch, a frozen dataclass' init costs more."""
 
     origin_m: np.ndarray

@@ -1,5 +1,6 @@
-"""One tracked person: a filterpy extended Kalman filter in the global frame, its motion model
-and the two measurement models (a face's bearing and range, a sound's cone angle).
+"""One tracked person: a filterpy extended Kalman filter in the global frame and its motion
+model; its measurement models (a face's bearing and range, a sound's cone angle) are in
+``attention.measurement_models``.
 
 State [x, y, z, vx, vy, vz] (m, m/s), constant velocity driven by white acceleration. Q is
 the exact discretisation of continuous white acceleration, spectral density q = sigma_a^2 *
@@ -19,6 +20,18 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from attention.measurement_models import (
+    bearing_hx,
+    bearing_jacobian,
+    cone_hx,
+    cone_jacobian,
+    face_hx,
+    face_jacobian,
+    face_residual,
+    proportional_range,
+    range_xy_hx,
+    range_xy_jacobian,
+)
 from perception.measurements import FaceMeasurement
 
 VERTICAL_NOISE_FRACTION = 0.15  # vertical acceleration and initial speed, relative
@@ -29,7 +42,6 @@ COAST_AFTER_S = 0.3  # a track unseen this long is coasting ...
 COAST_VELOCITY_DECAY_S = 1.0  # ... and its velocity decays with this time constant
 LINEAR_BEARING_RAD = 0.03  # bearing innovations beyond this are iterated (IEKF)
 IEKF_ITERATIONS = 6
-_ENDFIRE = 1e-6  # floor of 1 - u^2 in the cone angle's derivative
 
 
 class MotionModel:
@@ -101,98 +113,6 @@ def coast_transition(dt_s: float, q_axes: np.ndarray, tau_s: float
         q[k, k + 3] = q[k + 3, k] = qk * pv
         q[k + 3, k + 3] = qk * vv
     return f, q
-
-
-def face_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """Azimuth, elevation and range of the position in ``x`` seen from ``origin_m``."""
-    return np.array(face_hx_floats(x, origin_m))
-
-
-def face_hx_floats(x: Sequence[float], origin_m: Sequence[float]
-                   ) -> tuple[float, float, float]:
-    """``face_hx`` as a tuple of floats (for loops over many tracks)."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
-    rxy = math.hypot(dx, dy)
-    return math.atan2(dy, dx), math.atan2(dz, rxy), math.sqrt(rxy * rxy + dz * dz)
-
-
-def face_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """d(azimuth, elevation, range)/d(state), 3x6 (zero in the velocities)."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
-    rxy2 = max(dx * dx + dy * dy, 1e-12)
-    rxy = math.sqrt(rxy2)
-    r2 = rxy2 + dz * dz
-    r = math.sqrt(r2)
-    h = np.zeros((3, 6))
-    h[0, 0], h[0, 1] = -dy / rxy2, dx / rxy2
-    h[1, 0], h[1, 1], h[1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
-    h[2, 0], h[2, 1], h[2, 2] = dx / r, dy / r, dz / r
-    return h
-
-
-def face_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
-    """z - h(x) with both angles wrapped into [-pi, pi)."""
-    y = z - hx
-    y[0] = (y[0] + math.pi) % (2.0 * math.pi) - math.pi
-    y[1] = (y[1] + math.pi) % (2.0 * math.pi) - math.pi
-    return y
-
-
-def bearing_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """Azimuth and elevation of the position in ``x`` seen from ``origin_m``."""
-    return face_hx(x, origin_m)[:2]
-
-
-def bearing_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """d(azimuth, elevation)/d(state), 2x6."""
-    return face_jacobian(x, origin_m)[:2]
-
-
-def cone_hx(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]) -> np.ndarray:
-    """The cone angle asin(((p - o) . axis) / |p - o|) of the position in ``x`` about the
-    microphone axis. It is the same for every point on the cone, front or back."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
-    r = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
-    u = (dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2]) / r
-    return np.array([math.asin(max(-1.0, min(1.0, u)))])
-
-
-def cone_jacobian(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]
-                  ) -> np.ndarray:
-    """d(cone angle)/d(state), 1x6: (axis / r - (d . axis) d / r^3) / sqrt(1 - u^2)."""
-    d = (x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2])
-    r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
-    along = d[0] * axis_m[0] + d[1] * axis_m[1] + d[2] * axis_m[2]
-    u = along / r
-    scale = 1.0 / math.sqrt(max(1.0 - u * u, _ENDFIRE))
-    h = np.zeros((1, 6))
-    for k in range(3):
-        h[0, k] = (axis_m[k] / r - along * d[k] / r**3) * scale
-    return h
-
-
-def range_xy_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """Horizontal distance of the position in ``x`` from ``origin_m``."""
-    return np.array([math.hypot(x[0] - origin_m[0], x[1] - origin_m[1])])
-
-
-def range_xy_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
-    """d(horizontal distance)/d(state), 1x6."""
-    dx, dy = x[0] - origin_m[0], x[1] - origin_m[1]
-    r = max(math.hypot(dx, dy), 1e-9)
-    h = np.zeros((1, 6))
-    h[0, 0], h[0, 1] = dx / r, dy / r
-    return h
-
-
-def proportional_range(r: np.ndarray, measured_m: float, predicted_m: float) -> np.ndarray:
-    """The face covariance ``r`` (changed in place) with its range sd rescaled from the
-    measured to the predicted range. Perception gives a sd proportional to the measured
-    range; weighting by that favours short readings and pulls estimates in by a few %."""
-    scale = min(max(predicted_m / measured_m, 0.5), 2.0)
-    r[2, :] *= scale
-    r[:, 2] *= scale
-    return r
 
 
 def healthy(x: np.ndarray, p: np.ndarray) -> bool:

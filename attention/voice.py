@@ -29,7 +29,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from attention.track import Track, cone_hx, cone_jacobian
+from attention.measurement_models import cone_hx, cone_jacobian
+from attention.track import Track
 from perception.measurements import SoundMeasurement
 
 ELSEWHERE = 0  # the state "a source no track explains" (track ids start at 1)

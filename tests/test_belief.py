@@ -16,14 +16,14 @@ from app.sim.scenarios import LOOK_UP, microphone_pose, sound_measurement
 from attention.association import assign, gate_threshold, greedy_assign
 from attention.belief import Belief, PersonEstimate
 from attention.gating import face_gating
-from attention.track import (
+from attention.measurement_models import (
     cone_hx,
     cone_jacobian,
     face_hx,
     face_jacobian,
     face_residual,
-    transition,
 )
+from attention.track import transition
 from attention.visibility import CameraView, camera_view
 from config import load_config
 from gaze.kinematics import GazeAngles

@@ -22,8 +22,9 @@ from attention.association import (
 from attention.face_batch import valid_faces
 from attention.face_geometry import track_geometry
 from attention.gating import face_gating, offset_jacobians
+from attention.measurement_models import face_jacobian
 from attention.stacked import face_updates, predict_all
-from attention.track import MotionModel, Track, face_jacobian
+from attention.track import MotionModel, Track
 from config import load_config
 from perception.measurements import FaceMeasurement
 

@@ -20,8 +20,8 @@ from app.sim.scenarios import (
     standard_scenarios,
 )
 from attention.belief import Belief
+from attention.measurement_models import cone_hx
 from attention.metrics import tracking_metrics
-from attention.track import cone_hx
 from config import load_config
 from perception.measurements import SoundMeasurement
 

@@ -11,8 +11,8 @@ from attention.association import RANGE_GATE_INFLATION, face_arrays
 from attention.belief import Belief
 from attention.face_geometry import shared_origin, symmetric_inverse, track_geometry
 from attention.gating import face_gating
+from attention.measurement_models import face_hx, face_jacobian, face_residual
 from attention.stacked import face_updates, predict_all
-from attention.track import face_hx, face_jacobian, face_residual
 from tests.test_belief import DT, SETTINGS, face, wide
 from tests.test_belief_stacked import MODEL, ORIGIN, copies, crowd, face_at, stacked
 
