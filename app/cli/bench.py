@@ -7,14 +7,8 @@ import json
 import math
 from collections.abc import Callable
 
-import numpy as np
-
 from app.errors import UserError
 from config import RobotConfig
-from gaze.chain import chain_params
-from gaze.experiments import compare_experiment
-from gaze.gaze_controller import GazeController
-from hardware.clock import stopwatch_ns, stopwatch_s
 
 GOALS = {"step_us_p99": 30.0, "compare_sweep_s": 2.0}
 
@@ -55,6 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def _stats_us(samples_ns: list[int]) -> dict[str, float]:
+    import numpy as np
+
     arr = np.asarray(samples_ns, dtype=float) / 1e3
     return {"median": float(np.median(arr)), "p99": float(np.percentile(arr, 99)),
             "max": float(arr.max())}
@@ -63,6 +59,11 @@ def _stats_us(samples_ns: list[int]) -> dict[str, float]:
 def bench_gaze(cfg: RobotConfig, steps: int) -> dict:
     """Time single steps of the full gaze controller (both chains, 3-D errors) and of the
     yaw and pitch chain updates alone, on a target circling the robot, then the compare sweep."""
+    from gaze.chain import chain_params
+    from gaze.experiments import compare_experiment
+    from gaze.gaze_controller import GazeController
+    from hardware.clock import stopwatch_ns, stopwatch_s
+
     ctrl = GazeController(cfg)
     readings = {a.name: a.neutral_rad for a in cfg.actuators}
     full: list[int] = []

@@ -7,8 +7,6 @@ import json
 import math
 
 from config import RobotConfig
-from gaze.chain import chain_params
-from gaze.stability import spectral_bound
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -20,6 +18,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def summary(cfg: RobotConfig) -> dict:
     """The robot's name, actuator count and, per chain, gains, limits and the stability bound."""
+    from gaze.chain import chain_params
+    from gaze.stability import spectral_bound
+
     chains = {}
     for axis in ("yaw", "pitch"):
         p = chain_params(cfg, axis)

@@ -7,17 +7,17 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.errors import UserError
 from config import RobotConfig
-from hardware.clock import VirtualClock
-from perception.camera import CameraError, FakeCamera, Frame
-from perception.face_measurement import FacePerception
-from perception.faces import Detection, DetectorError, make_detector
-from perception.measurements import FaceMeasurement
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from perception.face_measurement import FacePerception
+    from perception.faces import Detection
+    from perception.measurements import FaceMeasurement
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm"}
 
@@ -42,6 +42,8 @@ def face_json(det: Detection, m: FaceMeasurement) -> dict:
 
 def annotate(image: np.ndarray, dets: list[Detection], ms: list[FaceMeasurement]) -> np.ndarray:
     """The image with each face's box, score, bearing and range drawn on it."""
+    import cv2
+
     out = image.copy()
     for det, m in zip(dets, ms):
         x, y, w, h = (round(v) for v in (det.x_px, det.y_px, det.w_px, det.h_px))
@@ -55,6 +57,9 @@ def annotate(image: np.ndarray, dets: list[Detection], ms: list[FaceMeasurement]
 
 def _perception(cfg: RobotConfig, camera: str, detector: str | None,
                 size: tuple[int, int]) -> FacePerception:
+    from perception.face_measurement import FacePerception
+    from perception.faces import DetectorError, make_detector
+
     try:
         cam = cfg.camera(camera)
     except KeyError:
@@ -79,6 +84,10 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
 
 
 def _image(args: argparse.Namespace, cfg: RobotConfig, path: Path) -> int:
+    import cv2
+
+    from perception.camera import Frame
+
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if image is None:
         raise UserError(f"{path}: not an image OpenCV can read")
@@ -99,6 +108,11 @@ def _image(args: argparse.Namespace, cfg: RobotConfig, path: Path) -> int:
 
 
 def _video(args: argparse.Namespace, cfg: RobotConfig, path: Path) -> int:
+    import cv2
+
+    from hardware.clock import VirtualClock
+    from perception.camera import CameraError, FakeCamera
+
     clock = VirtualClock()
     try:
         source = FakeCamera.from_video(args.camera, path, clock)

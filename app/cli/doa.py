@@ -12,15 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.errors import UserError
 from config import RobotConfig
-from hardware.clock import VirtualClock, stopwatch_s
-from perception.doa import DoaTracker
-from perception.microphone import FakeMicrophone, MicrophoneError
-from perception.vad import VoiceActivityDetector
+
+if TYPE_CHECKING:
+    from perception.microphone import FakeMicrophone
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -37,6 +35,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def analyse(mic: FakeMicrophone, spacing_m: float, block_s: float) -> list[dict]:
     """Voice activity and direction of every block the microphone delivers."""
+    from hardware.clock import stopwatch_s
+    from perception.doa import DoaTracker
+    from perception.vad import VoiceActivityDetector
+
     fs = mic.sample_rate_hz
     vad = VoiceActivityDetector(fs, block_s=block_s)
     tracker = DoaTracker(spacing_m, fs)
@@ -55,6 +57,8 @@ def analyse(mic: FakeMicrophone, spacing_m: float, block_s: float) -> list[dict]
 
 def _segments(rows: list[dict], block_s: float) -> list[tuple[float, float, float, float]]:
     """Runs of voiced blocks: (start s, end s, median azimuth rad, mean confidence)."""
+    import numpy as np
+
     out, run = [], []
     for row in [*rows, None]:
         if row is not None and row["voiced"]:
@@ -69,6 +73,8 @@ def _segments(rows: list[dict], block_s: float) -> list[tuple[float, float, floa
 
 
 def _print_table(path: str, rows: list[dict], block_s: float, fs: int, spacing_m: float) -> None:
+    import numpy as np
+
     voiced = [r for r in rows if r["voiced"]]
     print(f"{path}: {len(rows)} blocks of {block_s * 1e3:g} ms at {fs} Hz, pair {spacing_m:g} m")
     segments = _segments(rows, block_s)
@@ -94,6 +100,9 @@ def _print_table(path: str, rows: list[dict], block_s: float, fs: int, spacing_m
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+    from hardware.clock import VirtualClock
+    from perception.microphone import FakeMicrophone, MicrophoneError
+
     spacing = cfg.microphones.spacing_m if args.mic_spacing is None else args.mic_spacing
     if not (spacing > 0 and math.isfinite(spacing)):
         raise UserError(f"--mic-spacing {args.mic_spacing}: must be a positive number of metres")

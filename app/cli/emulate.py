@@ -10,8 +10,6 @@ from pathlib import Path
 
 from app.errors import UserError
 from config import RobotConfig
-from hardware.emulators.board import BoardEmulator
-from hardware.joints import ActuatorTable
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -42,6 +40,9 @@ def _link(path: Path, target: str) -> None:
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+    from hardware.emulators.board import BoardEmulator
+    from hardware.joints import ActuatorTable
+
     for name in ("drop", "corrupt"):
         if not 0.0 <= getattr(args, name) <= 1.0:
             raise UserError(f"--{name} must be between 0 and 1")

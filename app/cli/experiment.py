@@ -6,23 +6,16 @@ import argparse
 import json
 import math
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.errors import UserError
-from app.report.outputs import out_dir, write_csv, write_json
 from config import RobotConfig, load_config
-from gaze.chain import ChainParams, chain_params
-from gaze.experiments import (
-    CompareResult,
-    OscillationResult,
-    StepResult,
-    Trajectory,
-    amplitude_experiment,
-    compare_experiment,
-    frequency_experiment,
-    step_experiment,
-)
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from gaze.chain import ChainParams
+    from gaze.experiments import CompareResult, OscillationResult, StepResult, Trajectory
 
 EXPERIMENTS = ("step", "frequency", "amplitude", "compare", "human")
 
@@ -95,6 +88,8 @@ def _trajectory_header(traj: Trajectory, *prefix: str) -> list[str]:
 def write_outputs(name: str, result: object, out: Path) -> list[Path]:
     """The plots and CSV files of one experiment's result in ``out``."""
     from app.report import plots  # matplotlib is loaded only when a figure is drawn
+    from app.report.outputs import write_csv
+    from gaze.experiments import CompareResult, OscillationResult, StepResult
 
     written: list[Path] = []
     if isinstance(result, StepResult):
@@ -134,6 +129,13 @@ def write_outputs(name: str, result: object, out: Path) -> list[Path]:
 
 def compute(name: str, p: ChainParams, eta: float) -> tuple[object, dict]:
     """Run experiment ``name`` on chain ``p``: the result record and its JSON form."""
+    from gaze.experiments import (
+        amplitude_experiment,
+        compare_experiment,
+        frequency_experiment,
+        step_experiment,
+    )
+
     if name == "step":
         r = step_experiment(p)
         return r, step_json(r)
@@ -148,6 +150,9 @@ def compute(name: str, p: ChainParams, eta: float) -> tuple[object, dict]:
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+    from app.report.outputs import out_dir, write_json
+    from gaze.chain import chain_params
+
     if args.name == "human":
         return run_human(args, cfg)
     if getattr(args, "fit", False) or getattr(args, "world", 0.0):
@@ -263,8 +268,12 @@ def deviations_json(profiles: dict) -> dict:
 
 def run_human(args: argparse.Namespace, cfg: RobotConfig) -> int:
     """``experiment human [--fit]``: the robot's gaze shifts against the human relations."""
+    import numpy as np
+
     from app.report import plots
+    from app.report.outputs import out_dir, write_csv, write_json
     from gaze import human
+    from gaze.chain import chain_params
 
     if args.chain != "yaw":
         raise UserError("the human experiment runs the yaw chain (no pitch data compared)")
@@ -327,6 +336,8 @@ def run_human(args: argparse.Namespace, cfg: RobotConfig) -> int:
 def world_eye_in_head_deg(cfg: RobotConfig, seconds: float) -> np.ndarray:
     """The eyes' yaw in the head (mean of both eye servos' readings, deg) during ``seconds``
     of the bundled world's simulation with the robot of ``cfg`` (the run's thinned joints)."""
+    import numpy as np
+
     from app.sim.simulation import Simulation
     from app.sim.world import World, load_world
 

@@ -7,22 +7,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.errors import UserError
-from app.logs.messages import (
-    DECISION_COLUMNS,
-    TRACK_COLUMNS,
-    DecisionMsg,
-    JointsMsg,
-    TracksMsg,
-    decision_row,
-    track_rows,
-)
-from app.report.outputs import out_dir, write_csv
 from config import RobotConfig
+
+if TYPE_CHECKING:
+    import cv2
+    import numpy as np
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -37,7 +29,20 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+    import cv2  # here, not at the top: the other commands' start-up needs none of these
+    import numpy as np
+
+    from app.logs.messages import (
+        DECISION_COLUMNS,
+        TRACK_COLUMNS,
+        DecisionMsg,
+        JointsMsg,
+        TracksMsg,
+        decision_row,
+        track_rows,
+    )
     from app.logs.reader import open_log
+    from app.report.outputs import out_dir, write_csv
     from perception.microphone import write_wav
 
     if args.out is None and args.ros2_bag is None:

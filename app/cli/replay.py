@@ -21,18 +21,14 @@ import json
 import sys
 from fractions import Fraction
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.cli import ros2, view
 from app.errors import UserError
-from app.report.outputs import out_dir, write_json
-from app.runtime.offline import replay, replay_log
 from config import RobotConfig
-from gaze.smoothness import line as smoothness_line
-from hardware.clock import VirtualClock
-from perception.camera import CameraError, FakeCamera
-from perception.microphone import FakeMicrophone, MicrophoneError
+
+if TYPE_CHECKING:
+    from perception.microphone import FakeMicrophone
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -60,7 +56,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def _resampled(mic: FakeMicrophone, rate_hz: int) -> FakeMicrophone:
     if mic.sample_rate_hz == rate_hz:
         return mic
+    import numpy as np
     from scipy.signal import resample_poly
+
+    from perception.microphone import FakeMicrophone
 
     ratio = Fraction(rate_hz, mic.sample_rate_hz).limit_denominator(1000)
     data = resample_poly(mic.samples, ratio.numerator, ratio.denominator, axis=0)
@@ -89,6 +88,12 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
 
 
 def _run(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
+    from app.report.outputs import out_dir, write_json
+    from app.runtime.offline import replay
+    from hardware.clock import VirtualClock
+    from perception.camera import CameraError, FakeCamera
+    from perception.microphone import FakeMicrophone, MicrophoneError
+
     if args.log is not None:
         return _run_log(args, cfg, sinks)
     if _bag_flags(args):
@@ -136,6 +141,9 @@ def _run(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
 def _run_log(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
     from app.logs.bag_reader import is_ros2_bag
     from app.logs.reader import open_log
+    from app.report.outputs import out_dir, write_json
+    from app.runtime.offline import replay_log
+    from gaze.smoothness import line as smoothness_line
 
     if is_ros2_bag(args.log) or Path(args.log).is_dir():
         return _run_bag(args, cfg, sinks)
@@ -163,6 +171,7 @@ def _run_log(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
 
 def _run_bag(args: argparse.Namespace, cfg: RobotConfig, sinks: list) -> int:
     from app.logs.bag_reader import BagError, open_bag
+    from app.report.outputs import out_dir, write_json
     from app.runtime.offline import replay_bag
 
     requested = {name: getattr(args, f"bag_{name}", None)

@@ -11,16 +11,15 @@ from __future__ import annotations
 import argparse
 import signal
 from collections.abc import Callable
-
-import cv2
+from typing import TYPE_CHECKING
 
 from app.cli import ros2, view
-from app.runtime.agent import Agent
-from app.runtime.live import LiveRun, open_devices, say
-from app.runtime.sinks import QueuedSink, log_sink
 from config import RobotConfig
-from hardware.clock import MonotonicClock, wall_offset_s
-from perception.detector_pool import DetectorPool
+
+if TYPE_CHECKING:
+    import cv2
+
+    from app.runtime.sinks import QueuedSink
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -62,12 +61,23 @@ def add_record_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig,
-        camera_opener: Callable[[str | int], cv2.VideoCapture] = cv2.VideoCapture) -> int:
-    """The live agent until ``--duration`` or a signal; ``camera_opener`` as for open_devices."""
+        camera_opener: Callable[[str | int], cv2.VideoCapture] | None = None) -> int:
+    """The live agent until ``--duration`` or a signal; ``camera_opener`` as for open_devices
+    (None: ``cv2.VideoCapture``)."""
     if getattr(args, "decisions_from", None) == "ros2":
         from app.cli.perceive import run_following
 
         return run_following(args, cfg)
+    import cv2  # here, not at the top: the other commands' start-up needs none of these
+
+    from app.runtime.agent import Agent
+    from app.runtime.live import LiveRun, open_devices, say
+    from app.runtime.sinks import log_sink
+    from hardware.clock import MonotonicClock, wall_offset_s
+    from perception.detector_pool import DetectorPool
+
+    if camera_opener is None:
+        camera_opener = cv2.VideoCapture
     clock = MonotonicClock()
     cfg = ros2.configured(args, cfg)
     node = commands = None

@@ -16,9 +16,7 @@ from typing import Any
 
 from app.cli import ros2, view
 from app.errors import UserError
-from app.report.outputs import out_dir, write_json
 from config import ConfigError, RobotConfig
-from gaze.smoothness import line as smoothness_line
 
 VIDEO_SCALE = 0.5  # the video's cameras at half their resolution: a third of the encoding
 
@@ -151,11 +149,13 @@ def _paced(progress: Progress, pace: Callable[[float], None]
 
 
 def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
+    from app.report.outputs import out_dir, write_json
     from app.report.sim_outputs import explanations, plot_joints, plot_top_view, summary
     from app.runtime.sinks import QueuedSink, VideoSink, log_sink
     from app.sim.simulation import Simulation
     from app.sim.voices import speech_turns
     from app.sim.world import World, check_events, load_world
+    from gaze.smoothness import line as smoothness_line
 
     one_heap()  # before the run's threads (the video's, the cameras') start
     try:

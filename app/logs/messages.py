@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import base64
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
-from attention.belief import PersonEstimate
-from attention.records import Decision
+if TYPE_CHECKING:  # annotations only: the attention package imports scipy (most of a second)
+    from attention.belief import PersonEstimate
+    from attention.records import Decision
 
 Vec3 = tuple[float, float, float]
 NS_PER_S = 1_000_000_000
