@@ -139,20 +139,28 @@ def test_the_microphone_from_an_audio_topic_of_another_process(kind: str) -> Non
         assert np.sqrt(np.mean(x[:, ch] ** 2)) == pytest.approx(amp / np.sqrt(2), rel=0.05)
 
 
-def test_open_sensors_takes_ros2_devices_and_names_a_silent_audio_topic() -> None:
+def test_open_sensors_takes_ros2_devices_and_names_a_silent_audio_topic(monkeypatch) -> None:
+    """The silent topic is named after the discovery window: 1 s here, as the camera's (the
+    microphone's default 5 s would only be waited out, nobody publishes)."""
     import argparse
 
     from app.errors import UserError
+    from app.ros2 import sources
     from app.ros2.dds import Node
     from app.runtime.live import open_sensors
     from config import load_config
     from hardware.clock import MonotonicClock
 
+    class QuickTopicMicrophone(sources.TopicMicrophone):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, discover_s=1.0, **kwargs)
+
+    monkeypatch.setattr(sources, "TopicMicrophone", QuickTopicMicrophone)
     node = Node(domain(4), loopback=True)
     args = argparse.Namespace(wide="ros2:/nobody/image_raw", no_narrow=True, audio_file=None,
                               mic="ros2:/nobody/audio")
     try:
-        with pytest.raises(UserError, match="ros2:/nobody/audio: no publisher"):
+        with pytest.raises(UserError, match="ros2:/nobody/audio: no publisher within 1 s"):
             open_sensors(args, load_config(), MonotonicClock(), node=node)
     finally:
         node.close()
