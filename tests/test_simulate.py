@@ -13,6 +13,7 @@ import pytest
 from app.sim.simulation import Simulation
 from app.sim.world import World, load_world
 from config import load_config
+from tests.conftest import simulate_3s
 
 pytestmark = pytest.mark.slow  # end to end: skipped by `pytest -m 'not slow'`
 
@@ -73,16 +74,16 @@ def test_joint_limits_hold_and_the_run_is_deterministic() -> None:
     assert runs[0].pipeline.counts == runs[1].pipeline.counts
 
 
-def test_same_world_and_seed_give_byte_identical_summaries(tmp_path: Path) -> None:
-    outs = []
-    for i in range(2):
-        out = tmp_path / f"run{i}"
-        proc = subprocess.run([sys.executable, "-m", "app", "simulate", "--duration", "3",
-                               "--no-video", "--seed", "5", "--out", str(out)],
-                              capture_output=True, text=True, timeout=600, cwd=ROOT)
-        assert proc.returncode == 0, proc.stderr
-        outs.append((out / "summary.json").read_bytes())
-    assert outs[0] == outs[1]
+def test_same_world_and_seed_give_byte_identical_summaries(simulated_log, tmp_path: Path
+                                                           ) -> None:
+    """A second process with the shared run's command line (the world's own seed) writes
+    the same summary.json, byte for byte, and prints the same summary."""
+    log, first = simulated_log
+    proc = simulate_3s(tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = (tmp_path / "sim" / "summary.json").read_bytes()
+    assert summary == (log.parent / "sim" / "summary.json").read_bytes()
+    assert json.loads(proc.stdout) == first
 
 
 def test_bad_scenario_file_is_one_line(tmp_path: Path) -> None:
