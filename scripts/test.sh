@@ -20,14 +20,37 @@ bash scripts/setup-venv.sh
 if [ "$#" -gt 0 ]; then
   .venv/bin/python -m pytest "$@"  # a developer's own selection, as given
 else
-  # The tests that keep wall-clock time (devices, processes, signals) run alone, so no other
-  # test takes their CPU; then the rest run on every core (pytest-xdist), each file's tests in
-  # one worker so a module's fixture runs once.
+  # The tests that keep wall-clock time (devices, processes, signals) run at the normal
+  # priority, one at a time; the rest run on every core (pytest-xdist, each file's tests in one
+  # worker so a module's fixture runs once) beside them at idle priority (SCHED_IDLE): those
+  # get only the CPU time the realtime tests leave unused (they wait on clocks and processes
+  # most of the time) and give a core back as soon as a realtime test wants it. Once the
+  # realtime tests are done, the others go back to the normal priority. Without chrt (not
+  # Linux) the two phases run one after the other.
   # The realtime phase collects only the files that mark a test realtime: importing the other
   # test modules would cost it 2 s of collection for no test.
   rc=0
   mapfile -t timed < <(grep -l 'mark\.realtime' tests/test_*.py)
-  .venv/bin/python -m pytest -q -m realtime "${timed[@]}" || rc=$?
-  .venv/bin/python -m pytest -q -m "not realtime" -n auto --dist loadfile || rc=$?
+  others=(.venv/bin/python -m pytest -q -m "not realtime" -n auto --dist loadfile)
+  if chrt --idle 0 true 2>/dev/null; then
+    report=$(mktemp)
+    chrt --idle 0 "${others[@]}" >"$report" 2>&1 &
+    pid=$!
+    .venv/bin/python -m pytest -q -m realtime "${timed[@]}" || rc=$?
+    # the normal priority again for the parallel phase's processes and their threads
+    # (may be refused to a user without CAP_SYS_NICE: they then finish at idle priority)
+    tree=("$pid")
+    for ((i = 0; i < ${#tree[@]}; i++)); do
+      mapfile -t -O "${#tree[@]}" tree < <(ps -o pid= --ppid "${tree[$i]}" | tr -d ' ')
+    done
+    for p in "${tree[@]}"; do chrt --other -a -p 0 "$p" >/dev/null 2>&1 || true; done
+    wait "$pid" || rc=$?
+    echo "the tests beside the realtime ones, at idle priority then normal:"
+    cat "$report"
+    rm -f "$report"
+  else
+    .venv/bin/python -m pytest -q -m realtime "${timed[@]}" || rc=$?
+    "${others[@]}" || rc=$?
+  fi
   exit "$rc"
 fi
