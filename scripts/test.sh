@@ -36,15 +36,17 @@ else
     report=$(mktemp)
     chrt --idle 0 "${others[@]}" >"$report" 2>&1 &
     pid=$!
+    trap 'kill "$pid" 2>/dev/null || true; rm -f "$report"' EXIT  # Ctrl-C: not left running
     .venv/bin/python -m pytest -q -m realtime "${timed[@]}" || rc=$?
     # the normal priority again for the parallel phase's processes and their threads
     # (may be refused to a user without CAP_SYS_NICE: they then finish at idle priority)
     tree=("$pid")
     for ((i = 0; i < ${#tree[@]}; i++)); do
-      mapfile -t -O "${#tree[@]}" tree < <(ps -o pid= --ppid "${tree[$i]}" | tr -d ' ')
+      mapfile -t -O "${#tree[@]}" tree < <(ps -o pid= --ppid "${tree[$i]}" 2>/dev/null | tr -d " ")
     done
     for p in "${tree[@]}"; do chrt --other -a -p 0 "$p" >/dev/null 2>&1 || true; done
     wait "$pid" || rc=$?
+    trap - EXIT
     echo "the tests beside the realtime ones, at idle priority then normal:"
     cat "$report"
     rm -f "$report"
