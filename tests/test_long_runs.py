@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from collections.abc import Hashable, Sequence
@@ -184,6 +183,4 @@ def test_simulate_runs_past_the_end_of_a_short_world(tmp_path: Path) -> None:
     lines = proc.stdout.strip().splitlines()
     assert "simulated 5 s of short (played 2.5 times)" in lines[0]
     assert lines[-1].startswith("memory: peak RSS ") and "growth" in lines[-1]
-    # the cameras' processes, where there are cores for them, are counted too
-    assert ("(camera processes: wide " in lines[-1]) == (len(os.sched_getaffinity(0)) > 1)
     assert "memory" not in (out / "summary.json").read_text()

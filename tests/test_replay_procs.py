@@ -95,3 +95,33 @@ def test_audio_blocks_sent_in_batches_answer_as_block_by_block() -> None:
         assert not futures[-1].done()  # the last 3 wait for a full batch ...
         got = [f.result(timeout=60) for f in reversed(futures)][::-1]  # ... or to be asked
     assert repr(got) == repr(expected)
+
+
+def test_a_worker_told_ctrl_c_goes_on_answering() -> None:
+    """Ctrl-C in a terminal reaches the whole process group; the replay ends in order, so
+    its workers must answer until they are closed."""
+    import os
+    import signal
+
+    import numpy as np
+
+    from app.runtime.detect_procs import DetectorProcesses
+    from config import load_config
+
+    cfg = load_config()
+    # the workers start with Ctrl-C at Python's default, as from a terminal (a shell's
+    # background job would have them ignore it already)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        procs = DetectorProcesses(cfg, 1)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    with procs:
+        for worker in procs._workers:
+            os.kill(worker.process.pid, signal.SIGINT)
+        image = np.full((582, 765, 3), 128, np.uint8)
+        dets, scores = procs.submit("wide", 0.0, image, None).result(timeout=30)
+        assert dets == [] and scores == []
+        vad, _doa = procs.audio(np.zeros((320, 2), np.float32)).result(timeout=30)
+        assert not vad.voiced
+        assert all(w.process.is_alive() for w in procs._workers)

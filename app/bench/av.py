@@ -115,9 +115,8 @@ def _recorded_voice() -> str:
         return "espeak"
 
 
-def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int, processes: bool = False) -> dict:
-    """One scene closed loop (its cameras on processes: ``Simulation``): the speaker figures
-    and the unseen-speaker hypotheses."""
+def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int) -> dict:
+    """One scene closed loop: the speaker figures and the unseen-speaker hypotheses."""
     from app.sim.simulation import Simulation
 
     cfg = replace(cfg, attention=replace(cfg.attention, arbiter=replace(
@@ -140,7 +139,7 @@ def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int, processes: bool = Fa
                      if t_s - p.last_voice_s <= CREDIT_RECENT_S}
             credits.append(heard == {talking[0].name})
 
-    sim = Simulation(cfg, world, seed, on_frames=on_frames, processes=processes)
+    sim = Simulation(cfg, world, seed, on_frames=on_frames)
     sim.run()
     turns = speech_turns(spec, spec.duration_s, repeat=False, audio=sim.audio)
     sa = speaker_attention(sim.log.focus, turns, spec.duration_s)
@@ -175,10 +174,7 @@ def _all_speakers_in_view(sim, t_s: float) -> bool:
 
 def bench_av(cfg: RobotConfig, seed: int = 0, quick: bool = False,
              scenes: tuple[str, ...] | None = None) -> dict:
-    """Every scene in every room (``quick``: the pair in two rooms); figures per condition.
-    The cameras run on processes where there are cores for them (the same figures)."""
-    from app.sim.camera_procs import cores_to_spare
-
+    """Every scene in every room (``quick``: the pair in two rooms); figures per condition."""
     recorded = _recorded_voice()
     names = scenes or (("pair",) if quick else tuple(SCENES))
     conditions = [(0.4, 20.0), (0.6, 10.0)] if quick else [
@@ -186,8 +182,7 @@ def bench_av(cfg: RobotConfig, seed: int = 0, quick: bool = False,
     t0 = stopwatch_s()
     rows = []
     for rt60, snr in conditions:
-        runs = [run_scene(cfg, scene_world(name, rt60, snr, seed + k, recorded), seed + k,
-                          processes=cores_to_spare())
+        runs = [run_scene(cfg, scene_world(name, rt60, snr, seed + k, recorded), seed + k)
                 for k, name in enumerate(names)]
         rows.append(_condition(rt60, snr, runs))
     return {"seed": seed, "recorded_voice": recorded, "scenes": list(names),

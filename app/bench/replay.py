@@ -21,15 +21,13 @@ def bench_replay(cfg: RobotConfig, seconds: float = 60.0, workers: int = 2) -> d
     from app.logs.reader import LogReader
     from app.runtime.offline import replay_log
     from app.runtime.sinks import log_sink
-    from app.sim.camera_procs import cores_to_spare
     from app.sim.simulation import Simulation
     from app.sim.world import World, load_world
 
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bench.mcap"
         sim = Simulation(cfg, World(load_world(None), repeat=True), seed=0,
-                         sinks=[log_sink(str(log), None, "virtual")],
-                         processes=cores_to_spare())
+                         sinks=[log_sink(str(log), None, "virtual")])
         t0 = stopwatch_s()
         sim.run(seconds)
         sim.agent.close()

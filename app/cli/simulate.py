@@ -115,15 +115,11 @@ class Progress:
                              f"  RSS {mib:.0f} MiB")
             sys.stderr.flush()
 
-    def memory_line(self, processes_kib: dict[str, int] | None = None) -> str:
-        """Peak RSS (ru_maxrss, the whole command; and each camera process's, given in
-        ``processes_kib``) and the resident set during the run: at its first and last tenth
-        sampled, and their difference (the growth)."""
+    def memory_line(self) -> str:
+        """Peak RSS (ru_maxrss, the whole command) and the resident set during the run: at
+        its first and last tenth sampled, and their difference (the growth)."""
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
         line = f"memory: peak RSS {peak / 1024:.1f} MiB ({peak} KiB)"
-        if processes_kib:
-            line += " (camera processes: " + ", ".join(
-                f"{name} {kib / 1024:.1f} MiB" for name, kib in processes_kib.items()) + ")"
         if len(self.rss_kib) >= 2:
             (p0, first), (p1, last) = min(self.rss_kib.items()), max(self.rss_kib.items())
             line += (f"; RSS {first / 1024:.1f} MiB at {p0} % of the run, {last / 1024:.1f} "
@@ -156,7 +152,6 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
     from app.report.outputs import out_dir, write_json
     from app.report.sim_outputs import explanations, plot_joints, plot_top_view, summary
     from app.runtime.sinks import QueuedSink, VideoSink, log_sink
-    from app.sim.camera_procs import cores_to_spare
     from app.sim.simulation import Simulation
     from app.sim.voices import speech_turns
     from app.sim.world import World, check_events, load_world
@@ -198,10 +193,8 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         sinks.append(ros2_sink(cfg, node, live=False))
     progress = Progress(sys.stderr.isatty(), total_s=duration)
     pace = view.pacer(args)
-    # each camera drawn and detected on its own process where there are cores for them
     sim = Simulation(cfg, world, seed, progress=progress if pace is None else
-                     _paced(progress, pace), sinks=sinks,
-                     processes=cores_to_spare())
+                     _paced(progress, pace), sinks=sinks)
     stopped_by: list[signal.Signals] = []
 
     def on_signal(signum: int, _frame: object) -> None:
@@ -227,11 +220,6 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         status = 128 + signal.SIGINT if stopped_by[0] == signal.SIGINT else 0
         print(f"simulate: stopped by {stopped_by[0].name} after {duration:g} s; "
               + stats.line(), file=sys.stderr, flush=True)
-    elif sim.failure is not None:  # a camera process ended: the outputs up to then, status 1
-        duration = min(duration, stats.cycles * cfg.control_period_s)
-        status = 1
-        print(f"simulate: stopped after {duration:g} s: {sim.failure}", file=sys.stderr,
-              flush=True)
     data = summary(duration, sim.pipeline.counts, sim.log, stats.summary(),
                    speech_turns(spec, duration, world.repeat, sim.audio))
     sim.audio.release()  # the plots need the room's voices and reverberation no more
@@ -248,8 +236,7 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         files.append(Path(args.record))
     if args.json:
         print(json.dumps(data, indent=2))
-        # stdout is the summary alone
-        print(progress.memory_line(sim.process_peaks_kib), file=sys.stderr)
+        print(progress.memory_line(), file=sys.stderr)  # stdout is the summary alone
     else:
         shares = ", ".join(f"{k} {v:.2f}" for k, v in data["attention_share"].items())
         again = f" (played {duration / spec.duration_s:.3g} times)" if world.repeat else ""
@@ -263,5 +250,5 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
             print(f"robot said at {u['t_s']:.2f} s: {u['text']}")
         print(smoothness_line(data["smoothness"]))
         print(f"wrote {len(files)} files to {out}/: " + ", ".join(Path(f).name for f in files))
-        print(progress.memory_line(sim.process_peaks_kib))
+        print(progress.memory_line())
     return status

@@ -73,19 +73,13 @@ class Motion:
         return self._turns[camera].step(rotation)
 
 
-class WorkerEnded(RuntimeError):
-    """A worker process ended before it was closed (killed, or out of memory): no later job
-    of it can be answered."""
+class _Worker:
+    """One process and the thread that hands its answers to the futures, in order."""
 
-
-class Worker:
-    """One process running ``target(conn, *args)`` and the thread that hands its answers
-    to the futures, in order: ("ready", None) first, then ("ok", value), ("bad", message)
-    or ("error", exception) per job (``app.runtime.proc_worker``)."""
-
-    def __init__(self, ctx: Any, name: str, target: Any, args: tuple) -> None:
+    def __init__(self, ctx: Any, cfg: RobotConfig, cameras: list[str]) -> None:
         self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=target, args=(child, *args), daemon=True, name=name)
+        self.process = ctx.Process(target=serve, args=(child, cfg, cameras), daemon=True,
+                                   name="detect-" + "-".join(cameras))
         self.process.start()
         child.close()
         self.pending: deque[Future] = deque()
@@ -115,7 +109,8 @@ class Worker:
                     break
         except (EOFError, OSError):
             pass
-        exc = self._ended()
+        exc = RuntimeError(f"detector process {self.process.name} ended "
+                           f"(exit code {self.process.exitcode})")
         if not self.ready.done():
             self.ready.set_exception(exc)
         with self.lock:
@@ -130,15 +125,9 @@ class Worker:
             self.pending.append(fut)
         try:
             self.conn.send(job)
-        except (OSError, ValueError):
-            fut.set_exception(self._ended())
+        except (OSError, ValueError) as exc:
+            fut.set_exception(RuntimeError(f"detector process {self.process.name}: {exc}"))
         return fut
-
-    def _ended(self) -> WorkerEnded:
-        """What to say of the process that has gone: its name and exit code."""
-        self.process.join(timeout=1.0)
-        return WorkerEnded(f"process {self.process.name} ended (exit code "
-                           f"{self.process.exitcode})")
 
     def close(self) -> None:
         with contextlib.suppress(OSError, ValueError):
@@ -161,13 +150,13 @@ class DetectorProcesses:
         n = max(1, min(workers, len(names)))
         groups = [names[i::n] for i in range(n)] + ([[]] if audio else [])
         ctx = mp.get_context("spawn")  # no fork of a process with threads running
-        self._workers: list[Worker] = []
-        self._by_camera: dict[str, Worker] = {}
+        self._workers: list[_Worker] = []
+        self._by_camera: dict[str, _Worker] = {}
         self._blocks: list[tuple[np.ndarray, _Batched]] = []  # audio not sent yet
         self._blocks_lock = threading.Lock()
         try:
             for group in groups:
-                worker = Worker(ctx, "detect-" + "-".join(group), serve, (cfg, group))
+                worker = _Worker(ctx, cfg, group)
                 self._workers.append(worker)
                 self._by_camera.update({name: worker for name in group})
             for worker in self._workers:  # a model that does not load fails here

@@ -5,6 +5,7 @@ Light to import (the workers are spawned): numpy at the top, the rest where it i
 from __future__ import annotations
 
 import os
+import signal
 import traceback
 from typing import TYPE_CHECKING, Any
 
@@ -30,21 +31,15 @@ def audio_analysers(cfg: RobotConfig) -> tuple[VoiceActivityDetector, DoaTracker
 def serve(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
     """A worker process: detectors and mouth trackers for ``cameras``; answers each frame in
     order with ("ok", dets, scores), ("bad", message) for an image that does not decode, or
-    ("error", exception) and stops. Exits at once when told (nothing to flush)."""
-    ignore_interrupts()
+    ("error", exception) and stops. Exits at once when told (nothing to flush). Leaves
+    Ctrl-C (SIGINT, sent to a terminal's whole process group) to the replay, which ends in
+    order and then closes its workers."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         _answer(conn, cfg, cameras)
     finally:
         conn.close()
         os._exit(0)
-
-
-def ignore_interrupts() -> None:
-    """A worker leaves Ctrl-C (SIGINT, sent to the terminal's whole process group) to its
-    parent, which ends the run in order and then closes the workers."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
@@ -67,9 +62,9 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
         mouths = {name: MouthTracker() for name in cameras}
         conn.send(("ready", None))
     except BaseException as exc:  # a model that does not load: said at the start
-        conn.send(("error", picklable(exc)))
+        conn.send(("error", _picklable(exc)))
         return
-    while (job := next_job(conn)) is not None:
+    while (job := _job(conn)) is not None:
         camera, stamp_s, kind, data, motion = job
         try:
             image = cv2.imdecode(data, cv2.IMREAD_COLOR) if kind == "jpeg" else data
@@ -79,7 +74,7 @@ def _answer(conn: Any, cfg: RobotConfig, cameras: list[str]) -> None:
             dets = detectors[camera].detect(image)
             conn.send(("ok", (dets, mouths[camera].update(stamp_s, image, dets, motion))))
         except BaseException as exc:
-            conn.send(("error", picklable(exc)))
+            conn.send(("error", _picklable(exc)))
             return
 
 
@@ -89,10 +84,10 @@ def _hear(conn: Any, cfg: RobotConfig) -> None:
     try:
         vad, doa = audio_analysers(cfg)
     except BaseException as exc:
-        conn.send(("error", picklable(exc)))
+        conn.send(("error", _picklable(exc)))
         return
     conn.send(("ready", None))
-    while (job := next_job(conn)) is not None:
+    while (job := _job(conn)) is not None:
         try:
             out = []
             for samples in job:
@@ -100,11 +95,11 @@ def _hear(conn: Any, cfg: RobotConfig) -> None:
                 out.append((result, doa.step(samples, voiced=result.voiced)))
             conn.send(("ok", out))
         except BaseException as exc:
-            conn.send(("error", picklable(exc)))
+            conn.send(("error", _picklable(exc)))
             return
 
 
-def next_job(conn: Any) -> Any:
+def _job(conn: Any) -> Any:
     """The next job, or None when told to stop or the parent is gone."""
     try:
         return conn.recv()
@@ -112,7 +107,7 @@ def next_job(conn: Any) -> Any:
         return None
 
 
-def picklable(exc: BaseException) -> BaseException:
+def _picklable(exc: BaseException) -> BaseException:
     import pickle
 
     try:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -181,30 +180,23 @@ def _draw_exhibit(img: np.ndarray, u: float, v: float, size_px: float, v_floor: 
           _scaled(colour, 1.3))
 
 
-@dataclass(frozen=True)
-class RenderDraws:
-    """A frame's random draws, taken in ``render``'s order: the noise texture's offset, then
-    one in [0, 1) per speaking person drawn, far to near (their mouths' opening). Taken on
-    one process and drawn on another, a frame is the same as drawn where they were taken."""
-
-    offset: tuple[int, int]
-    mouths: tuple[float, ...]
-
-
-_Laid = tuple[float, "PersonState | Exhibit", np.ndarray]  # depth, item, its four pixels
-
-
-def _layout(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
-            exhibits: Sequence[Exhibit]) -> list[_Laid]:
-    """The people and exhibits in front of the camera, far to near, with the pixels of their
-    face (or box) centre, shoulders, hips and feet; those wholly outside the image left out."""
+def render(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
+           rng: np.random.Generator, wall_m: float = _WALL_M,
+           exhibits: Sequence[Exhibit] = ()) -> np.ndarray:
+    """The BGR (uint8) image of ``people`` (and ``exhibits``, boxes on stands) seen by a
+    camera at ``pose`` (global frame), at the model's resolution, nearest in front.
+    ``wall_m``: distance of the room's back wall (for the background)."""
+    h, w = cam_model.height_px, cam_model.width_px
+    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
+    img = _noisy_background(_background(cam_model, pose, wall_m),
+                            _NOISE.tile(h, w)[dy:dy + h, dx:dx + w])
     items: list[tuple[float, PersonState | Exhibit]] = []
     for item in (*people, *exhibits):
         local = pose.to_local(item.position_m)
         if local[0] > _NEAR_M:
             items.append((float(local[0]), item))
     if not items:
-        return []
+        return img
     items.sort(key=lambda entry: -entry[0])  # far to near
     pts = []
     for _, item in items:
@@ -214,62 +206,20 @@ def _layout(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
         pts.append(pose.to_local((x, y, 0.0)))
     local_pts = np.array(pts)
     px = cam_model.ray_to_pixel(local_pts)
-    px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * cam_model.height_px  # behind the camera: below
-    w = cam_model.width_px
-    out = []
-    for i, (depth, item) in enumerate(items):
-        u = px[4 * i, 0]
-        if isinstance(item, Exhibit):
-            size = cam_model.fx * EXHIBIT_SIZE_M / depth
-            if not -size < u < w + size:
-                continue
-        else:
-            face_w = cam_model.fx * item.face_width_m / depth
-            if u + 3 * face_w < 0 or u - 3 * face_w > w:
-                continue
-        out.append((depth, item, px[4 * i: 4 * i + 4]))
-    return out
-
-
-def _draws(laid: list[_Laid], rng: np.random.Generator) -> RenderDraws:
-    """The draws of a frame laid out as ``laid``, from ``rng``, in ``render``'s order."""
-    dy, dx = (int(x) for x in rng.integers(0, _NOISE_PAD, 2))
-    return RenderDraws((dy, dx), tuple(
-        float(rng.random()) for _, item, _ in laid
-        if isinstance(item, PersonState) and item.speaking))
-
-
-def render_draws(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
-                 rng: np.random.Generator, exhibits: Sequence[Exhibit] = ()) -> RenderDraws:
-    """The draws ``render`` would take from ``rng`` for this frame (taken from it now), for
-    drawing the frame elsewhere: ``render(..., draws)`` then gives the same image."""
-    return _draws(_layout(cam_model, pose, people, exhibits), rng)
-
-
-def render(cam_model: CameraModel, pose: Pose, people: Sequence[PersonState],
-           rng: np.random.Generator | RenderDraws, wall_m: float = _WALL_M,
-           exhibits: Sequence[Exhibit] = ()) -> np.ndarray:
-    """The BGR (uint8) image of ``people`` (and ``exhibits``, boxes on stands) seen by a
-    camera at ``pose`` (global frame), at the model's resolution, nearest in front.
-    ``rng``: the frame's randomness, or its draws already taken (``render_draws``);
-    ``wall_m``: distance of the room's back wall (for the background)."""
-    h, w = cam_model.height_px, cam_model.width_px
-    laid = _layout(cam_model, pose, people, exhibits)
-    draws = rng if isinstance(rng, RenderDraws) else _draws(laid, rng)
-    dy, dx = draws.offset
-    img = _noisy_background(_background(cam_model, pose, wall_m),
-                            _NOISE.tile(h, w)[dy:dy + h, dx:dx + w])
+    px[local_pts[:, 0] < _NEAR_M, 1] = 4.0 * h  # a body point behind the camera: below
     fy_fx = cam_model.fy / cam_model.fx
-    mouths = iter(draws.mouths)
-    for depth, item, pixels in laid:
-        (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = pixels
+    for i, (depth, item) in enumerate(items):
+        (u, v), (_, v_sh), (_, v_hip), (_, v_feet) = px[4 * i: 4 * i + 4]
         if isinstance(item, Exhibit):
             size = cam_model.fx * EXHIBIT_SIZE_M / depth
-            colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
-            _draw_exhibit(img, float(u), float(v), size, float(v_feet), colour)
+            if -size < u < w + size:
+                colour = _SHIRTS[(zlib.crc32(item.name.encode()) >> 4) % len(_SHIRTS)]
+                _draw_exhibit(img, float(u), float(v), size, float(v_feet), colour)
             continue
         face_w = cam_model.fx * item.face_width_m / depth
-        r = next(mouths) if item.speaking else 0.0
+        if u + 3 * face_w < 0 or u - 3 * face_w > w:
+            continue
+        r = float(rng.random()) if item.speaking else 0.0
         _draw_person(img, item, float(u), float(v), face_w, float(v_sh), float(v_hip),
                      float(v_feet), fy_fx, r)
     return img

@@ -13,18 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import ExitStack, closing
+from contextlib import ExitStack
 from dataclasses import replace
 
 import numpy as np
 
-from app.logs.messages import ImageMsg, JointsMsg
+from app.logs.messages import JointsMsg
 from app.runtime.agent import Agent
 from app.runtime.attention_drive import AttentionDrive
-from app.runtime.detect_procs import WorkerEnded
-from app.runtime.sinks import FramesRecord, Sink
-from app.sim.camera_procs import CameraProcesses
-from app.sim.render import project_face, render, render_draws
+from app.runtime.sinks import Sink
+from app.sim.render import project_face, render
 from app.sim.sim_log import PointingSample, SimLog
 from app.sim.world import World, check_events
 from app.sim.world_audio import WorldAudio
@@ -55,7 +53,6 @@ HINT_MIN_PX = 64  # ... and at least this many pixels
 # only every 4th frame (docs/benchmarks.md, "Simulate speed": recall 0.9916 of whole frames)
 WIDE_LENS_RAD = math.radians(40.0)
 WIDE_FULL_FRAME_EVERY = 4
-_NO_IMAGE = np.zeros((0, 0, 3), np.uint8)  # a frame's image that nothing downstream reads
 SETTLE_S = 0.5  # after a change of focus, the gaze shift is not counted as an error
 WALKING_M_S = 0.3  # a person this fast is walking
 
@@ -76,15 +73,13 @@ def _hints(model: CameraModel, pose, positions_m, face_width_m: float) -> list[R
 class Simulation:
     """One run of ``world`` with the robot of ``cfg`` as one Agent with ``sinks`` (video, log);
     ``on_frames`` sees every frame pair at once, on the loop's thread (for measurements that
-    read the pipeline as it was then). ``processes``: each camera drawn and its faces found
-    on a process of its own (``app.sim.camera_procs``) rather than on a thread of this one;
-    the results are the same, the run faster on more than one core."""
+    read the pipeline as it was then)."""
 
     def __init__(self, cfg: RobotConfig, world: World, seed: int = 0,
                  camera_period_s: float = 0.04, audio_block_s: float = 0.02,
                  on_frames: Callable[[float, list[FrameResult], object], None] | None = None,
                  progress: Callable[[float, float], None] | None = None,
-                 sinks: Sequence[Sink] = (), processes: bool = False) -> None:
+                 sinks: Sequence[Sink] = ()) -> None:
         cfg = replace(cfg, exhibits=world.exhibits(cfg.exhibits))
         self.cfg = cfg
         self.world = world
@@ -114,8 +109,6 @@ class Simulation:
         # (tracking by detection, around the last faces and where the belief expects
         # faces), the two cameras side by side
         self.detectors: dict[str, tuple[ThreadPoolExecutor, RegionDetector]] = {}
-        self.processes = processes
-        self._procs: CameraProcesses | None = None  # while running with ``processes``
         # ... and following their mouths there, as the pipeline's camera would (the same
         # frames, faces and camera rotations in the same order: the same scores)
         self._mouths = {c.name: MouthTracker() for c in cfg.cameras}
@@ -190,28 +183,22 @@ class Simulation:
     def _shoot(self, t: float, angles, people) -> tuple[list[Frame], list[Future]]:
         """Render both cameras from the eyes' pose now and have each camera's thread find the
         faces and follow their mouths (the second camera renders while the first one's are
-        sought, both while this thread hears the audio), or each camera's process draw it
-        too. Returns the frames (on processes, their images still to come) and the futures."""
+        sought, both while this thread hears the audio). Returns the frames and the threads'
+        futures."""
         frames = []
         found = []
         index = self.pipeline.counts.frames
         expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
-        procs = self._procs
         for cam in self.cfg.cameras:
             model = self.models[cam.name]
             pose = camera_pose(self.cfg.kinematics, cam, angles)
+            # drawn here: on the detection threads the drawing cost more than it saved
+            image = render(model, pose, people, self.rng)
+            executor = self.detectors[cam.name][0]
             hints = _hints(model, pose, expected, self._face_m)
-            if procs is not None:  # the frame's draws taken here, in the threads' order
-                draws = render_draws(model, pose, people, self.rng)
-                frames.append(Frame(cam.name, t, index, _NO_IMAGE))
-                found.append(procs.submit(cam.name, t, pose, people, draws, hints,
-                                          self._motion(cam, t)))
-            else:
-                # drawn here: on the detection threads the drawing cost more than it saved
-                image = render(model, pose, people, self.rng)
-                frames.append(Frame(cam.name, t, index, image))
-                found.append(self.detectors[cam.name][0].submit(
-                    self._detect, cam.name, t, image, hints, self._motion(cam, t)))
+            frames.append(Frame(cam.name, t, index, image))
+            found.append(executor.submit(self._detect, cam.name, t, image, hints,
+                                         self._motion(cam, t)))
             for person in people:
                 if person.name not in self.log.first_visible and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
@@ -221,15 +208,7 @@ class Simulation:
     def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
         """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
         the log), in the cycle they were taken."""
-        try:
-            dets, scores = zip(*(f.result() for f in found))
-        except WorkerEnded as exc:  # a camera is gone for good: the run ends, in order
-            self.failure = str(exc)
-            self.stop()
-            raise
-        procs = self._procs
-        if procs is not None and self._images:
-            frames = [replace(f, image=procs.image(f.camera)) for f in frames]
+        dets, scores = zip(*(f.result() for f in found))
         results = self.agent.frames(t, frames, list(dets), list(scores))
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
@@ -284,9 +263,6 @@ class Simulation:
 
     _loop: ControlLoop | None = None  # the running loop, for stop()
     _stopping = False  # stop() was called: a run ends (or does not start) at once
-    _images = False  # on processes: the frames' images come back (a sink or on_frames reads)
-    process_peaks_kib: dict[str, int] = {}  # after a run on processes: each camera's peak RSS
-    failure: str | None = None  # why the run ended early: a camera process that ended
 
     def stop(self) -> None:
         """Ask the run to end after its current cycle, walking the robot to neutral; safe
@@ -303,45 +279,27 @@ class Simulation:
         emulator = BoardEmulator(self.table, self.period, seed=self.seed, clock=self.clock,
                                  noise_rad=1e-4)
         emulator.start()
+        # the room's voices and reverberation first: their transient then sits on the
+        # imports alone, not on the detectors' sessions as well (the run's peak memory)
+        self.audio.prepare()
         with single_threaded_opencv(), ExitStack() as pools:
             try:
-                if self.processes:  # started first: they load while the voices are made
-                    self._images = self.on_frames is not None or any(
-                        self.agent.sinks.wants(kind) for kind in (ImageMsg, FramesRecord))
-                    self._procs = pools.enter_context(closing(CameraProcesses(
-                        self.cfg, {c.name: self._full_every(c) for c in self.cfg.cameras},
-                        self._images)))
-                # the room's voices and reverberation before the detectors' sessions on
-                # threads: their transient then sits on the imports alone (peak memory)
-                self.audio.prepare()
-                if self._procs is not None:
-                    self._procs.wait_ready()
-                    return self._run(emulator, duration)
                 for cam in self.cfg.cameras:
                     executor = pools.enter_context(ThreadPoolExecutor(
                         max_workers=1, thread_name_prefix=f"detect-{cam.name}"))
                     # made on its thread; a model that does not load fails here, not mid-run
                     base = executor.submit(make_detector, self.cfg.faces, cam).result()
-                    self.detectors[cam.name] = (executor, RegionDetector(base,
-                                                                         self._full_every(cam)))
+                    every = self.cfg.faces.full_frame_every
+                    if self.hinted and cam.hfov_rad > WIDE_LENS_RAD:
+                        every = max(every, WIDE_FULL_FRAME_EVERY)
+                    self.detectors[cam.name] = (executor, RegionDetector(base, every))
                 return self._run(emulator, duration)
             finally:
                 face = self.drive.face
                 self.log.face = None if face is None else face.counts.as_dict()
                 self._loop = None
                 self.detectors = {}
-                if self._procs is not None:
-                    self._procs.close()
-                    self.process_peaks_kib = dict(self._procs.peaks_kib)
-                self._procs = None
                 emulator.stop()
-
-    def _full_every(self, cam) -> int:
-        """How often ``cam``'s detector looks at the whole frame (``RegionDetector``)."""
-        every = self.cfg.faces.full_frame_every
-        if self.hinted and cam.hfov_rad > WIDE_LENS_RAD:
-            every = max(every, WIDE_FULL_FRAME_EVERY)
-        return every
 
     def _run(self, emulator: BoardEmulator, duration: float):
         """The loop against ``emulator`` for ``duration``, then to neutral."""
