@@ -117,6 +117,16 @@ class LifeCycleSteps(VoiceSteps):
         self.counts["reacquired"] += 1
         return best
 
+    def _hit(self, tr: Track, stamp_s: float, batch: int, hit: set[int], dead: set[int],
+             done: set[int]) -> None:
+        """``tr`` seen in face batch ``batch``: a hit in its window, and its status moved on."""
+        tr.hit_batch = batch
+        tr.chances.append(True)
+        tr.misses = 0
+        tr.last_seen_s = stamp_s
+        if tr.status != "confirmed":
+            self._hit_status(tr, stamp_s, hit, dead, done)
+
     def _life_cycle(self, stamp_s: float, tracks: list[Track], hit: set[int],
                     seen: list[bool] | None) -> None:
         """Hits and misses of the tracks that existed before this batch; ``seen`` says
@@ -127,25 +137,14 @@ class LifeCycleSteps(VoiceSteps):
         batch = self.counts["face_batches"]
         if seen is None:  # the usual case: the hits alone
             for tr in tracks:
-                if (dead or done) and (tr.id in dead or tr.id in done):
-                    continue
-                tr.hit_batch = batch
-                tr.chances.append(True)
-                tr.misses = 0
-                tr.last_seen_s = stamp_s
-                if tr.status != "confirmed":
-                    self._hit_status(tr, stamp_s, hit, dead, done)
+                if not ((dead or done) and (tr.id in dead or tr.id in done)):
+                    self._hit(tr, stamp_s, batch, hit, dead, done)
         else:
             for tr, in_view in zip(tracks, seen):
                 if (dead or done) and (tr.id in dead or tr.id in done):
                     continue
                 if tr.id in hit:
-                    tr.hit_batch = batch
-                    tr.chances.append(True)
-                    tr.misses = 0
-                    tr.last_seen_s = stamp_s
-                    if tr.status != "confirmed":
-                        self._hit_status(tr, stamp_s, hit, dead, done)
+                    self._hit(tr, stamp_s, batch, hit, dead, done)
                 elif in_view and tr.status != "lost":
                     tr.chances.append(False)
                     tr.misses += 1
