@@ -226,7 +226,7 @@ def test_both_audio_variants_decode_to_the_recorded_samples(media, tmp_path: Pat
 def test_audio_resampled_in_windows_is_resampled_whole(rate: int) -> None:
     from scipy.signal import resample_poly
 
-    from app.logs.bag_reader import AudioRun
+    from app.logs.bag_audio import AudioRun
 
     rng = np.random.default_rng(rate)
     samples = rng.uniform(-0.5, 0.5, (rate * 3, 2)).astype(np.float32)

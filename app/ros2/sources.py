@@ -18,17 +18,15 @@ from typing import Any
 import cv2
 import numpy as np
 
-from app.logs.bag_reader import (
+from app.logs.bag_audio import (
     AUDIO_INFO,
     AUDIO_TYPES,
-    COMPRESSED_IMAGE,
     GAP_S,
-    IMAGE,
     AudioRun,
-    RawImage,
     audio_info_problem,
     audio_samples,
 )
+from app.logs.bag_reader import COMPRESSED_IMAGE, IMAGE, RawImage
 from app.ros2.dds import Node, publishers
 from hardware.clock import Clock
 from perception.camera import CameraError, Frame, FrameSlot, FrameSource
@@ -146,7 +144,7 @@ class TopicMicrophone(Microphone):
     ``info_topic`` (default: beside the audio, ``info_topic_of``); until one comes, for
     ``info_wait_s``, the audio is dropped, then taken as 2 channels of S16LE at the config's
     rate (``sample_rate_hz``). Blocks of ``block_s`` at ``sample_rate_hz``, resampled as a
-    bag's audio is (``bag_reader.AudioRun``, in windows of ``block_s``).
+    bag's audio is (``bag_audio.AudioRun``, in windows of ``block_s``).
 
     Stamps: the header stamp of the first message of a run (audio without gaps) is mapped
     onto our clock so that the message ends at its arrival; the others of the run keep their
