@@ -121,6 +121,11 @@ class AudioRun:
         """Where the samples so far end, by the last message's stamp."""
         return self._stamps[-1] + (self._n - self._starts[-1]) / self.rate * NS_PER_S
 
+    def continued_by(self, ns: float, rate: float) -> bool:
+        """Whether samples at ``rate`` stamped ``ns`` go on this run: the same rate, and
+        within ``GAP_S`` of where it ends (else they start a new run)."""
+        return rate == self.rate and abs(ns - self.end_ns()) <= GAP_S * NS_PER_S
+
     def add(self, ns: int, samples: np.ndarray) -> Iterator[LogMessage]:
         self._starts.append(self._n)
         self._stamps.append(int(ns))

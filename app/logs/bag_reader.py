@@ -27,7 +27,6 @@ import numpy as np
 from app.logs.bag_audio import (
     AUDIO_INFO,
     AUDIO_TYPES,
-    GAP_S,
     AudioRun,
     audio_info_problem,
     audio_samples,
@@ -370,8 +369,7 @@ class BagReader:
 
         run: AudioRun | None = None
         for ns, samples, rate in _reordered(pieces()):
-            if run is not None and (rate != run.rate
-                                    or abs(ns - run.end_ns()) > GAP_S * NS_PER_S):
+            if run is not None and not run.continued_by(ns, rate):
                 yield from run.close()
                 run = None
             if run is None:

@@ -21,7 +21,6 @@ import numpy as np
 from app.logs.bag_audio import (
     AUDIO_INFO,
     AUDIO_TYPES,
-    GAP_S,
     AudioRun,
     audio_info_problem,
     audio_samples,
@@ -237,8 +236,7 @@ class TopicMicrophone(Microphone):
                     ns = run.end_ns()
                 else:
                     ns = arrival_ns - duration_ns
-                if run is not None and (rate != run.rate or abs(ns - run.end_ns())
-                                        > GAP_S * NS_PER_S):
+                if run is not None and not run.continued_by(ns, rate):
                     self._put(run.close())
                     run = None
                 elif run is not None and ns - run.end_ns() > 0.5 * duration_ns:
