@@ -203,7 +203,6 @@ class Belief(LifeCycleSteps):
         unwritten = stacked is not None
         pos = predicted = np.ascontiguousarray(x_all[:, :3])
         hit: set[int] = set()
-        every_hit = False  # (then every track, of this batch's ones too, is in hit)
         by_camera: dict[str, list[int]] = {}
         cameras = list(map(_CAMERA, valid))
         if cameras and cameras.count(cameras[0]) == len(cameras):  # the usual case: one
@@ -231,7 +230,7 @@ class Belief(LifeCycleSteps):
             self._rows = tuple(rows_out) if rows_out else None  # type: ignore[assignment]
             if rows_out and len(pairs) == len(rows_out[2]):  # every pair stacked, and taken
                 write_states(self._tracks, rows_out[2], rows_out[3])  # (in order)
-                unwritten, every_hit = False, True
+                unwritten = False
                 hit.update(map(_ID, self._tracks))
                 mouths = list(map(_MOUTH, group))  # (the pairs' faces, in order)
                 if mouths.count(None) < len(mouths):
@@ -274,7 +273,7 @@ class Belief(LifeCycleSteps):
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
         # track was hit, nobody needs it)
         seen = None
-        if not every_hit and not hit.issuperset(map(_ID, old)):
+        if not hit.issuperset(map(_ID, old)):
             fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
             in_view = np.zeros(len(old), dtype=bool)
             for v in views:

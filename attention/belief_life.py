@@ -119,13 +119,22 @@ class LifeCycleSteps(VoiceSteps):
 
     def _hit(self, tr: Track, stamp_s: float, batch: int, hit: set[int], dead: set[int],
              done: set[int]) -> None:
-        """``tr`` seen in face batch ``batch``: a hit in its window, and its status moved on."""
+        """``tr`` seen in face batch ``batch``: a hit in its window, and its status moved on
+        (a lost track found again, a tentative one promoted)."""
         tr.hit_batch = batch
         tr.chances.append(True)
         tr.misses = 0
         tr.last_seen_s = stamp_s
-        if tr.status != "confirmed":
-            self._hit_status(tr, stamp_s, hit, dead, done)
+        if tr.status == "lost":
+            tr.status = "confirmed"
+            self.counts["found_again"] += 1
+        if tr.status == "tentative" and self._promote(tr):
+            # an older track's person: merged into it (this one dead, the older one done)
+            found = self._reacquire(tr, stamp_s, hit)
+            if found is not None:
+                dead.add(tr.id)
+                done.add(found.id)
+                self.counts["deleted"] -= 1  # merged, not lost
 
     def _life_cycle(self, stamp_s: float, tracks: list[Track], hit: set[int],
                     seen: list[bool] | None) -> None:
@@ -177,21 +186,6 @@ class LifeCycleSteps(VoiceSteps):
         if dead:
             self._tracks = [tr for tr in self._tracks if tr.id not in dead]
             self.counts["deleted"] += len(dead)
-
-    def _hit_status(self, tr: Track, stamp_s: float, hit: set[int], dead: set[int],
-                    done: set[int]) -> None:
-        """The status of a hit track that was not confirmed: a lost one is found again, a
-        tentative one promoted (and, if it is an older track's person, merged into it:
-        then it is marked ``dead`` and the older one ``done``)."""
-        if tr.status == "lost":
-            tr.status = "confirmed"
-            self.counts["found_again"] += 1
-        if tr.status == "tentative" and self._promote(tr):
-            found = self._reacquire(tr, stamp_s, hit)
-            if found is not None:
-                dead.add(tr.id)
-                done.add(found.id)
-                self.counts["deleted"] -= 1  # merged, not lost
 
     def _too_uncertain(self, p: np.ndarray) -> bool:
         return float(np.linalg.eigvalsh(p[:3, :3])[-1]) > self.settings.delete_sigma_m**2
