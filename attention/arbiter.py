@@ -143,6 +143,8 @@ class Arbiter:
             gaze = GazeTarget(t_s, ex.exhibit.position_m, "exhibit", ex.exhibit.name, "explain")
             pointing = PointingTarget(t_s, ex.exhibit.position_m, ex.exhibit.name, ex.arm)
             self._log_focus(t_s, None)
+            self._search = None  # a search goes on afresh afterwards, from the exhibit's side
+            self._last_gaze_m = ex.exhibit.position_m
             return Decision(gaze, pointing, utterance, self.focus)
         self._choose_focus(t_s, people)
         target_id, reason = self.focus, "focus"

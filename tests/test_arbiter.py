@@ -301,6 +301,30 @@ def test_a_lost_person_is_searched_for_away_from_where_the_gaze_was_then_the_oth
                if d.gaze.track_id == 2)
 
 
+def test_after_an_explanation_the_search_starts_away_from_the_exhibit() -> None:
+    """The gaze was last on the exhibit, so the cameras covered the side towards it: a lost
+    person is first looked for on the other side, and a search from before the explanation
+    starts afresh."""
+    arb = arbiter(glance_after_s=100.0, weight_neglect=0.0, explain_s=2.0)
+    head = arb.head_m
+    spread = ((0.3, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 0.01))
+    gone = Person(2, (1.6, -0.55, 1.45), status="lost", covariance=spread, last_seen_s=0.0,
+                  first_seen_s=-10.0)
+    run(arb, [Person(1, (1.8, 0.6, 1.5))], 0.0, 2.0)  # the gaze on someone to the left
+    run(arb, [gone], 2.0, 2.5)  # searched for: first to the right, away from that gaze
+    arb.explain("poster")  # to the right of the lost person
+    steps = run(arb, [gone], 2.5, 6.0)
+    assert steps[0][1].gaze.kind == "exhibit"
+    looks = [(t, _bearing_deg(d.gaze.position_m, head)) for t, d in steps
+             if d.gaze.track_id == 2]
+    assert looks and all(d.gaze.reason == "search" for _, d in steps if d.gaze.track_id == 2)
+    own = _bearing_deg(gone.position_m, head)
+    t0, first = looks[0]
+    assert first > own + 10.0  # to the left, away from the poster
+    later = [b for t, b in looks if t0 + 1.05 <= t < t0 + 1.95]  # a look from its own start
+    assert later and all(b < own - 10.0 for b in later)
+
+
 def test_a_person_seen_just_now_is_looked_at_not_searched_for() -> None:
     arb = arbiter(glance_after_s=100.0, weight_neglect=0.0)
     seen = Person(2, (1.6, -0.55, 1.45), last_seen_s=0.0)
