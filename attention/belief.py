@@ -54,7 +54,7 @@ from attention.stacked import (
 from attention.track import MotionModel, Track, healthy
 from attention.visibility import CameraView, hidden_behind
 from attention.voice import VoiceAttribution, VoiceSettings
-from config.schema import Belief as BeliefSettings
+from config.behaviour import Belief as BeliefSettings
 from perception.measurements import FaceMeasurement, SoundMeasurement
 
 Vec3 = tuple[float, float, float]

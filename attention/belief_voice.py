@@ -12,7 +12,7 @@ import numpy as np
 from attention.measurement_models import cone_hx
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track
 from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
-from config.schema import Belief as BeliefSettings
+from config.behaviour import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement
 
 

@@ -140,3 +140,12 @@ def _check(value: Any, meta: typing.Mapping[str, Any], path: str) -> Any:
             if not v > meta["each_gt"]:
                 raise ConfigError(join(path, i), f"must be > {meta['each_gt']}")
     return value
+
+
+def unique(names: list[str], path: str, what: str) -> None:
+    """ConfigError at the first of ``names`` (the list at ``path``) that repeats an earlier one."""
+    seen: set[str] = set()
+    for i, name in enumerate(names):
+        if name in seen:
+            raise ConfigError(join(path, i), f"duplicate {what} {name!r}")
+        seen.add(name)
