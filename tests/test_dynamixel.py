@@ -33,14 +33,14 @@ from hardware.dynamixel import (
     transfer_time_s,
     units_to_rad,
 )
-from hardware.emulators.dxl_bus import (
+from hardware.emulators.dx117 import (
     INST_READ,
     INST_SYNC_WRITE,
     UNITS_PER_S_PER_SPEED_UNIT,
-    DxlBusEmulator,
     checksum,
     instruction_packet,
 )
+from hardware.emulators.dxl_bus import DxlBusEmulator
 from hardware.joints import ActuatorFlag, ActuatorTable, JointCommand, JointStatus
 from hardware.link import LinkError
 from hardware.loop import ControlLoop, LoopState
