@@ -63,6 +63,58 @@ class VadResult:
 _SILENT = VadResult(False, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
+class SlidingMinimum:
+    """The element-wise minimum of the last ``maxlen`` arrays pushed, kept as two stacks
+    (suffix minima of the older arrays, a running minimum of the newer) so that a block costs
+    a few ``np.minimum`` instead of stacking the whole window: the minimum is exact, so the
+    result equals ``np.min(np.array(window), axis=0)``."""
+
+    def __init__(self, maxlen: int) -> None:
+        self.maxlen = maxlen
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every array."""
+        self._new: list[np.ndarray] = []  # newer arrays, oldest first
+        self._new_min: np.ndarray | None = None  # their minimum
+        self._old: deque[np.ndarray] = deque()  # minima of the older arrays from each on
+
+    def __len__(self) -> int:
+        return len(self._old) + len(self._new)
+
+    def append(self, x: np.ndarray) -> None:
+        """Push ``x`` (not copied: it must not change afterwards), dropping the oldest array
+        when ``maxlen`` are held."""
+        self._new.append(x)
+        self._new_min = x if self._new_min is None else np.minimum(self._new_min, x)
+        if len(self) > self.maxlen:
+            self.popleft()
+
+    def popleft(self) -> None:
+        """Drop the oldest array."""
+        if not self._old:  # the newer arrays become the older ones, their suffix minima
+            run = None
+            for x in reversed(self._new):
+                run = x if run is None else np.minimum(x, run)
+                self._old.appendleft(run)
+            self._new, self._new_min = [], None
+        self._old.popleft()
+
+    def keep_last(self, n: int) -> None:
+        """Keep only the ``n`` newest arrays."""
+        while len(self) > n:
+            self.popleft()
+
+    def minimum(self) -> np.ndarray:
+        """The element-wise minimum of the arrays held (at least one)."""
+        if not self._old:
+            assert self._new_min is not None
+            return self._new_min
+        if self._new_min is None:
+            return self._old[0]
+        return np.minimum(self._old[0], self._new_min)
+
+
 class VoiceActivityDetector:
     """Block-by-block voice activity for one stream of consecutive (n,) or (n, 2) blocks.
 
@@ -87,8 +139,8 @@ class VoiceActivityDetector:
         self.sustain_blocks = sustain_blocks
         self.window = np.hanning(self.frame)
         freqs = np.fft.rfftfreq(self.nfft, 1.0 / self.fs)
-        self._speech = (freqs >= 300.0) & (freqs <= 3400.0)
-        self._bands = [(freqs >= lo) & (freqs < hi) for lo, hi in _BANDS_HZ]
+        self._speech = _span((freqs >= 300.0) & (freqs <= 3400.0))
+        self._bands = [_span((freqs >= lo) & (freqs < hi)) for lo, hi in _BANDS_HZ]
         # pitch candidates 80-400 Hz in 0.5 % steps; their harmonics and midpoints to 2 kHz
         self._f0 = 80.0 * 1.005 ** np.arange(int(np.log(5.0) / np.log(1.005)) + 1)
         h = np.arange(1, 26)
@@ -97,10 +149,20 @@ class VoiceActivityDetector:
         self._mid_idx = np.minimum(np.rint(np.outer(self._f0, h + 0.5) / df).astype(int), top)
         self._harm_ok = np.outer(self._f0, h + 0.5) <= 2000.0
         self._z_scale = 1.0 / (_LOG_SD_DB * np.sqrt(2.0 * self._harm_ok.sum(axis=1)))
+        # harmonics and midpoints in one gather from the levels with a 0 dB bin appended,
+        # which the harmonics above 2 kHz read: the same sums as masking them to 0
+        self._comb_idx = np.where(self._harm_ok, np.stack((self._harm_idx, self._mid_idx)),
+                                  freqs.size)
+        self._comb = np.empty(self._comb_idx.shape)
+        self._level = np.zeros(freqs.size + 1)
         self._floor_len = max(4, int(round(floor_window_s / block_s)))
         self._still_len = max(3, int(round(stationary_s / block_s)))
         self._mod_len = max(8, int(round(1.0 / block_s)))
+        self._mod_window = np.hanning(self._mod_len)
+        self._mod_band = _span((np.fft.rfftfreq(self._mod_len, block_s) >= 2.0)
+                               & (np.fft.rfftfreq(self._mod_len, block_s) <= 8.0))
         self._block_s = block_s
+        self._windowed = np.empty((self.frame, 2))
         self.reset()
 
     def reset(self) -> None:
@@ -109,9 +171,13 @@ class VoiceActivityDetector:
         self._filled = 0
         self._blocks = 0
         self._smooth = np.zeros(self.nfft // 2 + 1)
-        self._mins: deque[np.ndarray] = deque(maxlen=self._floor_len)
-        self._band_db: deque[np.ndarray] = deque(maxlen=self._still_len)
-        self._level_db: deque[float] = deque(maxlen=self._mod_len)
+        self._mins = SlidingMinimum(self._floor_len)
+        # the last stationary_s of band levels, a ring: only their max and min matter
+        self._band_db = np.zeros((self._still_len, len(self._bands)))
+        self._band_n = 0
+        # the last second of levels, written twice so that it reads in time order unbroken
+        self._level_db = np.zeros(2 * self._mod_len)
+        self._level_n = 0
         self._prev = (0.0, 0.0)
         self._since_voiced = 10**9
         self._last_voiced = False
@@ -123,10 +189,13 @@ class VoiceActivityDetector:
         x = x[:, :2]
         n = x.shape[0]
         self._filled += n
+        if n == 0:
+            return
         if n >= self.frame:
-            self._buf = x[-self.frame:].copy()
-        else:
-            self._buf = np.vstack((self._buf[n:], x))
+            self._buf[:] = x[-self.frame:]
+        else:  # the frame slides on by n samples, in place
+            self._buf[:-n] = self._buf[n:]
+            self._buf[-n:] = x
 
     def _noise_floor(self, power: np.ndarray) -> np.ndarray | None:
         """Update the smoothed spectrum and the minimum statistics; the floor, or None while
@@ -138,49 +207,57 @@ class VoiceActivityDetector:
                 self._mins.append(self._smooth / _MIN_BIAS)
             return None
         self._smooth = 0.7 * self._smooth + 0.3 * power
-        self._band_db.append(np.array([10.0 * np.log10(self._smooth[b].sum() + _EPS)
-                                       for b in self._bands]))
-        self._mins.append(self._smooth.copy())
-        if len(self._band_db) == self._still_len:
-            spread = np.ptp(np.array(self._band_db), axis=0)
-            if np.all(spread < 3.0):  # held still: that is the noise now
-                recent = list(self._mins)[-self._still_len:]
-                self._mins.clear()
-                self._mins.extend(recent)
-        return _MIN_BIAS * np.min(np.array(self._mins), axis=0) + _EPS
+        row = self._band_db[self._band_n % self._still_len]
+        for j, b in enumerate(self._bands):
+            row[j] = 10.0 * np.log10(self._smooth[b].sum() + _EPS)
+        self._band_n += 1
+        self._mins.append(self._smooth)  # a new array every block, never changed
+        if self._band_n >= self._still_len:
+            spread = self._band_db.max(axis=0) - self._band_db.min(axis=0)
+            if (spread < 3.0).all():  # held still: that is the noise now
+                self._mins.keep_last(self._still_len)
+        return _MIN_BIAS * self._mins.minimum() + _EPS
 
     def _harmonic_z(self, level_db: np.ndarray) -> tuple[float, float]:
-        """The best pitch's harmonic-contrast z-score, and that pitch."""
-        peaks = np.where(self._harm_ok, level_db[self._harm_idx], 0.0).sum(axis=1)
-        mids = np.where(self._harm_ok, level_db[self._mid_idx], 0.0).sum(axis=1)
+        """The best pitch's harmonic-contrast z-score, and that pitch; ``level_db`` has one
+        0 dB bin appended."""
+        np.take(level_db, self._comb_idx, out=self._comb)
+        peaks, mids = self._comb.sum(axis=2)
         z = (peaks - mids) * self._z_scale
         i = int(np.argmax(z))
         return float(z[i]), float(self._f0[i])
 
     def _modulation(self, level_db: float) -> float:
         """Share of 2-8 Hz in the level's fluctuation over the last second."""
-        self._level_db.append(level_db)
-        if len(self._level_db) < self._mod_len:
+        i = self._level_n % self._mod_len
+        self._level_db[i] = self._level_db[i + self._mod_len] = level_db
+        self._level_n += 1
+        if self._level_n < self._mod_len:
             return 0.0
-        x = np.array(self._level_db)
-        spec = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(x.size))) ** 2
-        f = np.fft.rfftfreq(x.size, self._block_s)
+        x = self._level_db[i + 1:i + 1 + self._mod_len]
+        spec = np.abs(np.fft.rfft((x - x.mean()) * self._mod_window)) ** 2
         total = spec[1:].sum()
-        return float(spec[(f >= 2.0) & (f <= 8.0)].sum() / total) if total > _EPS else 0.0
+        return float(spec[self._mod_band].sum() / total) if total > _EPS else 0.0
 
     def step(self, samples: np.ndarray) -> VadResult:
         """Voice activity of the next block."""
         self._push(samples)
         if self._filled < self.frame:
             return _SILENT
-        spec = np.fft.rfft(self._buf * self.window[:, None], self.nfft, axis=0)
+        np.multiply(self._buf, self.window[:, None], out=self._windowed)
+        spec = np.fft.rfft(self._windowed, self.nfft, axis=0)
         power = 0.5 * (spec.real ** 2 + spec.imag ** 2).sum(axis=1)
         floor = self._noise_floor(power)
         if floor is None:
             return _SILENT
         snr_db = float(10.0 * np.log10((power[self._speech].sum() + _EPS)
                                        / floor[self._speech].sum()))
-        z, pitch = self._harmonic_z(10.0 * np.log10(np.maximum(power / floor, 1.0)))
+        level = self._level[:-1]  # 10 log10 of the bins over the floor, at least 0 dB
+        np.divide(power, floor, out=level)
+        np.maximum(level, 1.0, out=level)
+        np.log10(level, out=level)
+        np.multiply(level, 10.0, out=level)
+        z, pitch = self._harmonic_z(self._level)
         modulation = self._modulation(snr_db)
         prev_z, prev_pitch = self._prev
         self._prev = (z, pitch)
@@ -202,6 +279,15 @@ class VoiceActivityDetector:
             score = float((1.0 - np.exp(-max(z, 0.0) / self.harmonic_min_z))
                           * (1.0 - np.exp(-max(snr_db, 0.0) / 10.0)))
         return VadResult(bool(voiced), score, z, pitch, snr_db, modulation)
+
+
+def _span(mask: np.ndarray) -> slice:
+    """The slice of a mask's run of True bins (one run: a band of frequencies)."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return slice(0, 0)
+    assert idx[-1] - idx[0] + 1 == idx.size, "a band must be one run of bins"
+    return slice(int(idx[0]), int(idx[-1]) + 1)
 
 
 def voice_activity(samples: np.ndarray, sample_rate_hz: int, block_s: float = 0.02,

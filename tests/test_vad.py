@@ -12,7 +12,7 @@ from scipy.io import wavfile
 from scipy.signal import resample_poly
 
 from app.sim.signals import NOISES, noise, speech_like
-from perception.vad import VadResult, VoiceActivityDetector, voice_activity
+from perception.vad import SlidingMinimum, VadResult, VoiceActivityDetector, voice_activity
 
 FS = 16000
 BLOCK = 320
@@ -141,3 +141,33 @@ def test_two_voices_at_once_in_a_room_stay_voice() -> None:
     one = talking == 1
     assert sustained[one].mean() > plain[one].mean()
     assert sustained[quiet].mean() <= 0.02
+
+
+def test_sliding_minimum_equals_the_minimum_over_its_window() -> None:
+    """The noise floor's running minimum is exactly np.min over the arrays it holds, through
+    pushes past its length and the snaps to the newest few (a noise learnt)."""
+    rng = np.random.default_rng(3)
+    mins, window, maxlen = SlidingMinimum(7), [], 7
+    for i in range(200):
+        x = rng.exponential(size=5)
+        mins.append(x)
+        window = (window + [x])[-maxlen:]
+        if i % 13 == 0 or rng.random() < 0.2:
+            keep = int(rng.integers(1, 6))
+            mins.keep_last(keep)
+            window = window[-keep:]
+        assert len(mins) == len(window)
+        assert np.array_equal(mins.minimum(), np.min(np.array(window), axis=0))
+
+
+def test_the_frame_slides_in_place_over_blocks_of_any_length() -> None:
+    """The frame buffer, updated in place, holds the stream's last frame (zeros before it
+    began) after empty, short and over-long blocks alike."""
+    rng = np.random.default_rng(4)
+    vad = VoiceActivityDetector(16000)
+    stream = np.zeros((vad.frame, 2))
+    for n in [0, 5, 320, 0, 700, 1, 639, 640, 641, *rng.integers(0, 900, 40).tolist()]:
+        x = rng.standard_normal((n, 2)).astype(np.float32)
+        vad.step(x)
+        stream = np.vstack((stream, x))
+        assert np.array_equal(vad._buf, stream[-vad.frame:])
