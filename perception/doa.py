@@ -7,7 +7,8 @@ reached the LEFT microphone (channel 0) first, so the source is on the left; the
 ``gcc_phat`` is the textbook estimator on one pair of frames: the cross-spectrum weighted by
 PHAT-beta (1 / |G|^beta), limited to a band and optionally by each bin's SNR, evaluated
 directly as a band-limited function of the lag on a quarter-sample grid within
-+-``max_tau_s`` and refined by Newton steps on that exact function (no parabola bias).
++-``max_tau_s`` and refined by Newton steps on that exact function (no parabola bias; the
+search is ``perception.doa_lag``).
 
 ``DoaTracker`` is the estimator for a stream of blocks in a room. Echoes pull a plain GCC-PHAT
 peak toward broadside, the floor and ceiling reflections most: they come from the source's
@@ -39,6 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.doa_evidence import Evidence, SecondTalker
+from perception.doa_lag import gcc_lags_s as gcc_lags_s  # re-exported: part of this API
+from perception.doa_lag import lag_search
 from perception.doa_sigma import broadside_correction, cone_sigma_rad
 
 SPEED_OF_SOUND_M_S = 343.0
@@ -68,78 +71,10 @@ def max_tau_s(spacing_m: float, speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S) 
     return spacing_m / speed_of_sound_m_s
 
 
-def gcc_lags_s(fs: float, max_tau_s: float, step_samples: float = 0.25) -> np.ndarray:
-    """The lag grid of ``gcc_phat``'s correlation: +-max_tau_s in about quarter samples."""
-    half = max(1, int(math.ceil(max_tau_s * fs / step_samples)))
-    return np.linspace(-max_tau_s, max_tau_s, 2 * half + 1)
-
-
 def gcc_nfft(n: int, fs: float, max_tau_s: float) -> int:
     """The FFT length ``gcc_phat`` uses for frames of ``n`` samples (zero-padded past the
     largest lag, so the correlation does not wrap around)."""
     return 1 << int(math.ceil(math.log2(n + int(math.ceil(max_tau_s * fs)) + 1)))
-
-
-class _LagSearch:
-    """The band-limited GCC as a function of the lag for one FFT size and band: evaluated on
-    a grid of lags within +-max_tau and refined by Newton steps."""
-
-    def __init__(self, nfft: int, fs: float, max_tau: float, band_hz: tuple[float, float],
-                 step_samples: float = 0.25) -> None:
-        freqs = np.fft.rfftfreq(nfft, 1.0 / fs)
-        self.bins = np.flatnonzero((freqs >= band_hz[0]) & (freqs <= band_hz[1]))
-        if self.bins.size == 0:
-            raise ValueError(f"no FFT bin in {band_hz} Hz at nfft {nfft}, fs {fs}")
-        self.omega = 2.0 * np.pi * freqs[self.bins]
-        self.omega2 = self.omega ** 2
-        self.max_tau = max_tau
-        self.lags_s = gcc_lags_s(fs, max_tau, step_samples)
-        self.grid_step = float(self.lags_s[1] - self.lags_s[0])
-        # Re(G e^{-j w tau}) = Re(G) cos(w tau) + Im(G) sin(w tau): two real products, which
-        # are faster than one complex one and keep BLAS from waking threads for tiny sizes
-        phase = np.outer(self.omega, self.lags_s)
-        self._cos = np.ascontiguousarray(np.cos(phase))
-        self._sin = np.ascontiguousarray(np.sin(phase))
-
-    def correlation(self, cross: np.ndarray) -> np.ndarray:
-        """GCC on the lag grid of weighted cross-spectra restricted to ``bins`` (the last
-        axis; one row per frame for 2-D input)."""
-        return cross.real @ self._cos + cross.imag @ self._sin
-
-    def peak(self, cross: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(tau of the highest peak, its GCC value, the GCC on the grid)."""
-        corr = self.correlation(cross)
-        i = int(np.argmax(corr))
-        tau = float(self.lags_s[i])
-        lo, hi = float(self.lags_s[max(0, i - 1)]), float(self.lags_s[min(corr.size - 1, i + 1)])
-        value = float(corr[i])
-        for _ in range(3):  # Newton on r'(tau) = 0, kept inside the grid cell
-            rot = cross * np.exp(-1j * self.omega * tau)
-            value = float(rot.real.sum())
-            d1 = float((self.omega * rot.imag).sum())  # d/dtau of Re(sum rot)
-            d2 = -float((self.omega2 * rot.real).sum())
-            if d2 >= 0:
-                break
-            step = -d1 / d2
-            tau = min(hi, max(lo, tau + step))
-            if abs(step) < 1e-3 * self.grid_step:
-                break
-        else:
-            value = float((cross * np.exp(-1j * self.omega * tau)).real.sum())
-        return min(self.max_tau, max(-self.max_tau, tau)), value, corr
-
-
-_SEARCH_CACHE: dict[tuple, _LagSearch] = {}
-
-
-def _search(nfft: int, fs: float, max_tau: float, band_hz: tuple[float, float]) -> _LagSearch:
-    key = (nfft, float(fs), float(max_tau), tuple(band_hz))
-    found = _SEARCH_CACHE.get(key)
-    if found is None:
-        if len(_SEARCH_CACHE) > 32:
-            _SEARCH_CACHE.clear()
-        found = _SEARCH_CACHE[key] = _LagSearch(nfft, fs, max_tau, band_hz)
-    return found
 
 
 def phat_weights(cross: np.ndarray, beta: float) -> np.ndarray:
@@ -171,7 +106,7 @@ def gcc_phat(x_left: np.ndarray, x_right: np.ndarray, fs: float, max_tau_s: floa
         w = np.hanning(n)
         xl, xr = xl * w, xr * w
     spec_l, spec_r = np.fft.rfft(xl, nfft), np.fft.rfft(xr, nfft)
-    search = _search(nfft, fs, max_tau_s, (band_hz[0], min(band_hz[1], 0.49 * fs)))
+    search = lag_search(nfft, fs, max_tau_s, (band_hz[0], min(band_hz[1], 0.49 * fs)))
     cross = (spec_l * np.conj(spec_r))[search.bins]
     weights = phat_weights(cross, beta)
     if noise_psd is not None:
@@ -250,7 +185,7 @@ class DoaTracker:
         self.change_frames = change_frames
         self.sigma_scale = sigma_scale
         top = min(band_hz[1], 0.49 * self.fs)
-        self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
+        self.search = lag_search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
         hop_s = self.hop / self.fs
         self.memory_s = memory_s
         self._forget = math.exp(-hop_s / memory_s)
@@ -322,7 +257,8 @@ class DoaTracker:
         return share
 
     def _frames(self, samples: np.ndarray) -> np.ndarray:
-        """The analysis frames completed by this block, shape (frames, frame, 2)."""
+        """The analysis frames completed by this block, windowed and channel-major: shape
+        (frames, 2, frame), each channel's frame contiguous for the FFT."""
         x = np.asarray(samples, dtype=float)
         if x.ndim != 2 or x.shape[1] < 2:
             raise ValueError("a DOA block must have shape (n, 2)")
@@ -331,12 +267,14 @@ class DoaTracker:
         count = self._pending // self.hop
         self._pending -= count * self.hop
         end = data.shape[0] - self._pending
-        starts = end - self.frame - self.hop * np.arange(count - 1, -1, -1)
         self._buf = data[-self.frame:]
-        if count == 0:
-            return np.empty((0, self.frame, 2))
-        idx = starts[:, None] + np.arange(self.frame)[None, :]
-        return data[np.maximum(idx, 0)]
+        out = np.empty((count, 2, self.frame))
+        # each frame starts past the buffer's beginning: the oldest one completed at least
+        # one sample after the last block's frames
+        for i in range(count):
+            start = end - self.frame - self.hop * (count - 1 - i)
+            np.multiply(data[start:start + self.frame].T, self.window, out=out[i])
+        return out
 
     def step(self, samples: np.ndarray, voiced: bool = True) -> DoaEstimate:
         """The direction after this block."""
@@ -344,8 +282,10 @@ class DoaTracker:
             self._forget_evidence()  # a voice after a silence: maybe another speaker
         frames = self._frames(samples)
         if frames.shape[0]:
-            spec = np.fft.rfft(frames * self.window[None, :, None], self.nfft, axis=1)
-            spec = spec[:, self.search.bins]
+            # bins outermost in memory, frames next, as a gather of the bins lays them out:
+            # the sums over bins below then run in that order
+            spec = np.ascontiguousarray(np.fft.rfft(frames, self.nfft)[..., self.search.band]
+                                        .transpose(2, 0, 1)).transpose(1, 0, 2)
             spec_l, spec_r = spec[..., 0], spec[..., 1]
             power = 0.5 * (spec_l.real ** 2 + spec_l.imag ** 2
                            + spec_r.real ** 2 + spec_r.imag ** 2)

@@ -127,7 +127,7 @@ class SecondTalker:
              search) -> bool:
         """Age by ``frames`` hops, take this block's voiced frames (``weighted`` cross-spectra,
         their own peak lags, coherence and mean direct share; ``search`` the tracker's
-        ``_LagSearch``) and say whether the second talker takes over."""
+        ``perception.doa_lag.LagSearch``) and say whether the second talker takes over."""
         decay = self._forget ** frames
         self._return_left_s = max(0.0, self._return_left_s - frames * self._hop_s)
         self.evidence.decay(decay)
