@@ -246,14 +246,24 @@ class DoaTracker:
         noise floor: large at onsets, where the direct sound dominates. ``power`` is
         (frames, bins) in time order; the tail and floor states run through them."""
         share = np.empty_like(power)
+        tmp, den = np.empty(power.shape[1]), np.empty(power.shape[1])
         for i, p in enumerate(power):
             if self._noise is None:
                 self._noise = p.copy()
-            else:  # a minimum tracker: follows drops at once, rises slowly
-                self._noise = np.minimum(p, self._noise * self._rise)
-            expected = self._reverb + _NOISE_BIAS * self._noise
-            share[i] = np.clip(1.0 - expected / (p + _EPS), 0.0, 1.0)
-            self._reverb = self._tail * np.maximum(self._reverb, p)
+            else:  # a minimum tracker: follows drops at once, rises slowly (in place)
+                np.multiply(self._noise, self._rise, out=tmp)
+                np.minimum(p, tmp, out=self._noise)
+            # 1 - (tail + bias x floor) / (p + eps), clipped to [0, 1] (never -0, so
+            # maximum and minimum clip alike)
+            np.multiply(self._noise, _NOISE_BIAS, out=tmp)
+            np.add(self._reverb, tmp, out=tmp)
+            np.add(p, _EPS, out=den)
+            np.divide(tmp, den, out=tmp)
+            np.subtract(1.0, tmp, out=tmp)
+            np.maximum(tmp, 0.0, out=tmp)
+            np.minimum(tmp, 1.0, out=share[i])
+            np.maximum(self._reverb, p, out=self._reverb)
+            np.multiply(self._reverb, self._tail, out=self._reverb)
         return share
 
     def _frames(self, samples: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ by their coherence.
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -119,8 +119,10 @@ class SecondTalker:
         self._return_left_s = SECOND_RETURN_S if taken_from_s is not None else 0.0
         self.evidence = Evidence(self.bins)
         self.tau_s: float | None = None  # the second delay, once there is evidence
-        # recent voiced frames: (own peak lag s, coherence, weight, age factor), aged as they go
-        self._frames: deque[tuple[float, float, float, float]] = deque(maxlen=self._keep)
+        # the last ``_keep`` voiced frames, oldest first, a row each: (own peak lag s,
+        # coherence, weight, age factor), the last two aged as they go
+        self._frames = np.zeros((self._keep, 4))
+        self._held = 0
 
     def step(self, frames: int, weighted: np.ndarray, lags_s: np.ndarray,
              coherence: np.ndarray, share: np.ndarray, reported_tau_s: float | None,
@@ -131,16 +133,13 @@ class SecondTalker:
         decay = self._forget ** frames
         self._return_left_s = max(0.0, self._return_left_s - frames * self._hop_s)
         self.evidence.decay(decay)
-        self._frames = deque(((lag, coh, w * decay, a * decay)
-                              for lag, coh, w, a in self._frames), maxlen=self._keep)
+        self._frames[:self._held, 2:] *= decay
         if reported_tau_s is None or lags_s.size == 0:
             return False
         k = lags_s.size
         ages = self._forget ** np.arange(k - 1, -1, -1)
         mass = np.abs(weighted).sum(axis=1)
-        for lag, coh, w, a in zip(lags_s.tolist(), coherence.tolist(),
-                                  (ages * mass).tolist(), ages.tolist()):
-            self._frames.append((lag, coh, w, a))
+        self._hold(np.stack((lags_s, coherence, ages * mass, ages), axis=1))
         away = np.abs(lags_s - reported_tau_s) * self.fs > SECOND_LAG_SAMPLES
         if away.any():
             self.evidence.add(weighted[away], ages[away], lags_s[away], coherence[away],
@@ -158,24 +157,38 @@ class SecondTalker:
             return False  # scattered frames: echoes rather than a talker
         back = (self._return_left_s > 0.0 and self.taken_from_s is not None
                 and abs(tau - self.taken_from_s) * self.fs <= SECOND_AGREE_SAMPLES)
-        return takes_over(list(self._frames), tau, reported_tau_s, self.fs,
+        return takes_over(self._frames[:self._held], tau, reported_tau_s, self.fs,
                           ratio=SECOND_RETURN_RATIO if back else SECOND_RATIO)
 
+    def _hold(self, rows: np.ndarray) -> None:
+        """Append frames' rows to the recent ones, dropping the oldest past ``_keep``."""
+        rows = rows[-self._keep:]
+        drop = max(0, self._held + rows.shape[0] - self._keep)
+        if drop:
+            self._frames[:self._held - drop] = self._frames[drop:self._held]
+            self._held -= drop
+        self._frames[self._held:self._held + rows.shape[0]] = rows
+        self._held += rows.shape[0]
 
-def takes_over(frames: list[tuple[float, float, float, float]], second_tau_s: float,
-               reported_tau_s: float, fs: float, min_frames: float = SECOND_MIN_FRAMES,
-               ratio: float = SECOND_RATIO) -> bool:
-    """Whether recent frames ((own peak lag s, coherence, weight, age factor) each, the
-    weight already aged) favour the second delay: at least ``min_frames`` coherent frames
-    (each counted by its age factor, the newest 1) agree with it, and they weigh at least
-    ``ratio`` times the frames that agree with the reported delay."""
-    new_w = old_w = new_n = 0.0
-    for lag, coh, w, age in frames:
-        if coh < SECOND_COHERENCE:
-            continue
-        if abs(lag - second_tau_s) * fs <= SECOND_AGREE_SAMPLES:
-            new_w += w
-            new_n += age
-        elif abs(lag - reported_tau_s) * fs <= SECOND_KEEP_SAMPLES:
-            old_w += w
+
+def _in_order_sum(x: np.ndarray) -> float:
+    """0 plus each value in turn, oldest first (as a running total would)."""
+    return float(np.add.accumulate(x)[-1]) if x.size else 0.0
+
+
+def takes_over(frames: Sequence[tuple[float, float, float, float]] | np.ndarray,
+               second_tau_s: float, reported_tau_s: float, fs: float,
+               min_frames: float = SECOND_MIN_FRAMES, ratio: float = SECOND_RATIO) -> bool:
+    """Whether recent frames ((own peak lag s, coherence, weight, age factor) each, or an
+    array of such rows; the weight already aged) favour the second delay: at least
+    ``min_frames`` coherent frames (each counted by its age factor, the newest 1) agree with
+    it, and they weigh at least ``ratio`` times the frames that agree with the reported
+    delay."""
+    f = np.asarray(frames, dtype=float).reshape(-1, 4)
+    lag, w = f[:, 0], f[:, 2]
+    counted = ~(f[:, 1] < SECOND_COHERENCE)
+    new = counted & (np.abs(lag - second_tau_s) * fs <= SECOND_AGREE_SAMPLES)
+    old = counted & ~new & (np.abs(lag - reported_tau_s) * fs <= SECOND_KEEP_SAMPLES)
+    new_w, new_n = _in_order_sum(w[new]), _in_order_sum(f[new, 3])
+    old_w = _in_order_sum(w[old])
     return new_n >= min_frames and new_w > 0.0 and new_w >= ratio * old_w

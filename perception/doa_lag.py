@@ -32,6 +32,7 @@ class LagSearch:
         self.band = slice(int(self.bins[0]), int(self.bins[-1]) + 1)  # the bins, a run
         self.omega = 2.0 * np.pi * freqs[self.bins]
         self.omega2 = self.omega ** 2
+        self._rotate = -1j * self.omega  # e^{-j w tau} = exp(this * tau)
         self.max_tau = max_tau
         self.lags_s = gcc_lags_s(fs, max_tau, step_samples)
         self.grid_step = float(self.lags_s[1] - self.lags_s[0])
@@ -53,11 +54,12 @@ class LagSearch:
         tau = float(self.lags_s[i])
         lo, hi = float(self.lags_s[max(0, i - 1)]), float(self.lags_s[min(corr.size - 1, i + 1)])
         value = float(corr[i])
+        total = np.add.reduce  # a sum without ndarray.sum's Python layers: a block's many
         for _ in range(3):  # Newton on r'(tau) = 0, kept inside the grid cell
-            rot = cross * np.exp(-1j * self.omega * tau)
-            value = float(rot.real.sum())
-            d1 = float((self.omega * rot.imag).sum())  # d/dtau of Re(sum rot)
-            d2 = -float((self.omega2 * rot.real).sum())
+            rot = cross * np.exp(self._rotate * tau)
+            value = float(total(rot.real))
+            d1 = float(total(self.omega * rot.imag))  # d/dtau of Re(sum rot)
+            d2 = -float(total(self.omega2 * rot.real))
             if d2 >= 0:
                 break
             step = -d1 / d2
@@ -65,7 +67,7 @@ class LagSearch:
             if abs(step) < 1e-3 * self.grid_step:
                 break
         else:
-            value = float((cross * np.exp(-1j * self.omega * tau)).real.sum())
+            value = float(total((cross * np.exp(self._rotate * tau)).real))
         return min(self.max_tau, max(-self.max_tau, tau)), value, corr
 
 

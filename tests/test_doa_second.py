@@ -173,3 +173,37 @@ def test_the_second_track_forgets_and_waits_for_a_report() -> None:
     assert second.evidence.n == pytest.approx(2.0 * (1 + 0.96 + 0.96 ** 2), rel=0.1)
     second.reset()
     assert second.evidence.abs == 0 and second.tau_s is None
+
+
+def test_recent_frames_are_the_last_ones_aged_as_a_running_list_would_be() -> None:
+    """The second talker's recent frames, rows of an array shifted in place, equal the last
+    ``_keep`` frames each aged by every block's decay, and the takeover rule reads the array
+    as it reads the list of tuples."""
+    from collections import deque
+
+    from perception.doa_lag import lag_search
+
+    rng = np.random.default_rng(6)
+    search = lag_search(512, FS, SPACING / 343.0, (200.0, 7800.0))
+    second = SecondTalker(search.bins.size, FS, 0.008)
+    plain: deque[tuple[float, float, float, float]] = deque(maxlen=second._keep)
+    for block in range(120):
+        k = int(rng.integers(0, 3)) if block % 17 else 3 * second._keep // 2  # > _keep
+        decay = second._forget ** k
+        plain = deque(((lag, c, w * decay, a * decay) for lag, c, w, a in plain),
+                      maxlen=second._keep)
+        lags = rng.integers(-6, 7, k) / FS
+        coherence = rng.random(k)
+        weighted = rng.standard_normal((k, search.bins.size)) + 0j
+        share = rng.random(k)
+        second.step(k, weighted, lags, coherence, share, 0.0, search)
+        if k:
+            ages = second._forget ** np.arange(k - 1, -1, -1)
+            mass = np.abs(weighted).sum(axis=1)
+            plain.extend(zip(lags.tolist(), coherence.tolist(), (ages * mass).tolist(),
+                             ages.tolist()))
+        held = second._frames[:second._held]
+        assert np.array_equal(held, np.array(plain).reshape(-1, 4))
+        for tau in (-4.0 / FS, 3.0 / FS):
+            assert takes_over(held, tau, 0.0, FS, min_frames=1.0) == takes_over(
+                list(plain), tau, 0.0, FS, min_frames=1.0)
