@@ -162,12 +162,12 @@ class VoiceActivityDetector:
         self._mod_band = _span((np.fft.rfftfreq(self._mod_len, block_s) >= 2.0)
                                & (np.fft.rfftfreq(self._mod_len, block_s) <= 8.0))
         self._block_s = block_s
-        self._windowed = np.empty((self.frame, 2))
+        self._windowed = np.empty((2, self.frame))
         self.reset()
 
     def reset(self) -> None:
         """Forget all history (a new stream)."""
-        self._buf = np.zeros((self.frame, 2))
+        self._buf = np.zeros((2, self.frame))  # channel-major: each channel's frame contiguous
         self._filled = 0
         self._blocks = 0
         self._smooth = np.zeros(self.nfft // 2 + 1)
@@ -192,10 +192,10 @@ class VoiceActivityDetector:
         if n == 0:
             return
         if n >= self.frame:
-            self._buf[:] = x[-self.frame:]
+            self._buf[:] = x[-self.frame:].T
         else:  # the frame slides on by n samples, in place
-            self._buf[:-n] = self._buf[n:]
-            self._buf[-n:] = x
+            self._buf[:, :-n] = self._buf[:, n:]
+            self._buf[:, -n:] = x.T
 
     def _noise_floor(self, power: np.ndarray) -> np.ndarray | None:
         """Update the smoothed spectrum and the minimum statistics; the floor, or None while
@@ -244,9 +244,10 @@ class VoiceActivityDetector:
         self._push(samples)
         if self._filled < self.frame:
             return _SILENT
-        np.multiply(self._buf, self.window[:, None], out=self._windowed)
-        spec = np.fft.rfft(self._windowed, self.nfft, axis=0)
-        power = 0.5 * (spec.real ** 2 + spec.imag ** 2).sum(axis=1)
+        np.multiply(self._buf, self.window, out=self._windowed)
+        spec = np.fft.rfft(self._windowed, self.nfft)
+        both = spec.real ** 2 + spec.imag ** 2
+        power = 0.5 * (both[0] + both[1])  # the channels' sum, as a sum of two in any order
         floor = self._noise_floor(power)
         if floor is None:
             return _SILENT

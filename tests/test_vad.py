@@ -170,4 +170,4 @@ def test_the_frame_slides_in_place_over_blocks_of_any_length() -> None:
         x = rng.standard_normal((n, 2)).astype(np.float32)
         vad.step(x)
         stream = np.vstack((stream, x))
-        assert np.array_equal(vad._buf, stream[-vad.frame:])
+        assert np.array_equal(vad._buf.T, stream[-vad.frame:])
