@@ -221,7 +221,7 @@ class VoiceActivityDetector:
     def _harmonic_z(self, level_db: np.ndarray) -> tuple[float, float]:
         """The best pitch's harmonic-contrast z-score, and that pitch; ``level_db`` has one
         0 dB bin appended."""
-        np.take(level_db, self._comb_idx, out=self._comb)
+        np.take(level_db, self._comb_idx, out=self._comb, mode="clip")  # in range: no checks
         peaks, mids = self._comb.sum(axis=2)
         z = (peaks - mids) * self._z_scale
         i = int(np.argmax(z))
