@@ -40,6 +40,7 @@ _WARM_BLOCKS = 6  # blocks averaged into the first floor
 _MIN_BIAS = 1.8  # the minimum of a smoothed periodogram lies below its mean by about this
 _LOG_SD_DB = 5.57  # standard deviation of 10 log10 of an exponential variable
 _PITCH_STEP = float(np.log(1.1))  # a voice's pitch moves < 10 % per block
+_total = np.add.reduce  # ndarray.sum (and mean's sum) without its Python layers: same sums
 
 
 @dataclass(frozen=True)
@@ -209,7 +210,10 @@ class VoiceActivityDetector:
         self._smooth = 0.7 * self._smooth + 0.3 * power
         row = self._band_db[self._band_n % self._still_len]
         for j, b in enumerate(self._bands):
-            row[j] = 10.0 * np.log10(self._smooth[b].sum() + _EPS)
+            row[j] = _total(self._smooth[b])
+        row += _EPS  # log10 of the four at once: each exactly as it is alone
+        np.log10(row, out=row)
+        row *= 10.0
         self._band_n += 1
         self._mins.append(self._smooth)  # a new array every block, never changed
         if self._band_n >= self._still_len:
@@ -222,7 +226,7 @@ class VoiceActivityDetector:
         """The best pitch's harmonic-contrast z-score, and that pitch; ``level_db`` has one
         0 dB bin appended."""
         np.take(level_db, self._comb_idx, out=self._comb, mode="clip")  # in range: no checks
-        peaks, mids = self._comb.sum(axis=2)
+        peaks, mids = _total(self._comb, axis=2)
         z = (peaks - mids) * self._z_scale
         i = int(np.argmax(z))
         return float(z[i]), float(self._f0[i])
@@ -235,9 +239,9 @@ class VoiceActivityDetector:
         if self._level_n < self._mod_len:
             return 0.0
         x = self._level_db[i + 1:i + 1 + self._mod_len]
-        spec = np.abs(np.fft.rfft((x - x.mean()) * self._mod_window)) ** 2
-        total = spec[1:].sum()
-        return float(spec[self._mod_band].sum() / total) if total > _EPS else 0.0
+        spec = np.abs(np.fft.rfft((x - _total(x) / x.size) * self._mod_window)) ** 2
+        total = _total(spec[1:])
+        return float(_total(spec[self._mod_band]) / total) if total > _EPS else 0.0
 
     def step(self, samples: np.ndarray) -> VadResult:
         """Voice activity of the next block."""
@@ -251,8 +255,8 @@ class VoiceActivityDetector:
         floor = self._noise_floor(power)
         if floor is None:
             return _SILENT
-        snr_db = float(10.0 * np.log10((power[self._speech].sum() + _EPS)
-                                       / floor[self._speech].sum()))
+        snr_db = float(10.0 * np.log10((_total(power[self._speech]) + _EPS)
+                                       / _total(floor[self._speech])))
         level = self._level[:-1]  # 10 log10 of the bins over the floor, at least 0 dB
         np.divide(power, floor, out=level)
         np.maximum(level, 1.0, out=level)
