@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.doa_evidence import Evidence, SecondTalker
+from perception.doa_evidence import Evidence, SecondTalker, age_factors
 from perception.doa_lag import gcc_lags_s as gcc_lags_s  # re-exported: part of this API
 from perception.doa_lag import lag_search
 from perception.doa_sigma import broadside_correction, cone_sigma_rad
@@ -55,6 +55,7 @@ CHANGE_LAG_SAMPLES = 3.0
 CHANGE_KEEP_SAMPLES = 1.5
 CHANGE_AGREE_SAMPLES = 1.5
 CHANGE_COHERENCE = 0.3
+_total = np.add.reduce  # ndarray.sum without its Python layers: the same sums
 _NONE = np.empty((0, 0), dtype=complex)  # no voiced frames in a block
 _NONE_1D = np.empty(0)
 
@@ -308,15 +309,15 @@ class DoaTracker:
                 corr = self.search.correlation(weighted)
                 best = np.argmax(corr, axis=1)
                 peak = corr[np.arange(best.size), best]
-                total = np.abs(weighted).sum(axis=1) + _EPS
+                total = _total(np.abs(weighted), axis=1) + _EPS
                 coherence = np.clip(peak / total, 0.0, 1.0)
                 if self.coherence_power > 0:
                     weighted = weighted * (coherence ** self.coherence_power)[:, None]
                 lag = self.search.lags_s[best]
-                mean_share = share.mean(axis=1)
+                mean_share = _total(share, axis=1) / share.shape[1]  # its mean
                 if self._changed(lag, coherence):
                     self._forget_evidence()  # another talker: their own frames from now on
-                ages = self._forget ** np.arange(frames.shape[0] - 1, -1, -1)
+                ages = age_factors(self._forget, frames.shape[0])
                 self._ev.add(weighted, ages, lag, coherence, mean_share)
                 if self.second_talker and self.second.step(
                         frames.shape[0], weighted, lag, coherence, mean_share, self._tau,

@@ -23,6 +23,7 @@ by their coherence.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -39,6 +40,18 @@ SECOND_SPREAD_SAMPLES = 1.5  # the second evidence's frames peak this close toge
 SECOND_MEMORY_S = 0.2  # forgetting time of the second evidence and of the frame counts
 SECOND_RETURN_S = 1.0  # for this long after a takeover, the talker taken over from ...
 SECOND_RETURN_RATIO = 2.0  # ... takes the report back only with this ratio (no ping-pong)
+
+
+_total = np.add.reduce  # ndarray.sum without its Python layers: the same sums
+
+
+@functools.lru_cache(maxsize=64)
+def age_factors(forget: float, frames: int) -> np.ndarray:
+    """The age factors of a block's ``frames`` frames, oldest first: forget^(frames-1) ... 1
+    (read only, shared: blocks bring the same few counts of frames again and again)."""
+    ages = forget ** np.arange(frames - 1, -1, -1)
+    ages.flags.writeable = False
+    return ages
 
 
 class Evidence:
@@ -72,14 +85,14 @@ class Evidence:
         """Accumulate frames: ``weighted`` (frames, bins) cross-spectra, each frame's age
         factor, own GCC peak lag, coherence and mean direct share."""
         self.acc += ages @ weighted
-        mass = np.abs(weighted).sum(axis=1)
+        mass = _total(np.abs(weighted), axis=1)
         self.abs += float(ages @ mass)
         w = ages * mass
-        self.lag_w += float(w.sum())
+        self.lag_w += float(_total(w))
         self.lag_m1 += float(w @ lags_s)
         self.lag_m2 += float(w @ lags_s ** 2)
         self.lag_w2 += float(w @ w)
-        self.n += float(ages.sum())
+        self.n += float(_total(ages))
         self.coh += float(ages @ coherence)
         self.share += float(ages @ share)
 
@@ -137,8 +150,8 @@ class SecondTalker:
         if reported_tau_s is None or lags_s.size == 0:
             return False
         k = lags_s.size
-        ages = self._forget ** np.arange(k - 1, -1, -1)
-        mass = np.abs(weighted).sum(axis=1)
+        ages = age_factors(self._forget, k)
+        mass = _total(np.abs(weighted), axis=1)
         self._hold(np.stack((lags_s, coherence, ages * mass, ages), axis=1))
         away = np.abs(lags_s - reported_tau_s) * self.fs > SECOND_LAG_SAMPLES
         if away.any():

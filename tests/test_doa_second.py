@@ -207,3 +207,14 @@ def test_recent_frames_are_the_last_ones_aged_as_a_running_list_would_be() -> No
         for tau in (-4.0 / FS, 3.0 / FS):
             assert takes_over(held, tau, 0.0, FS, min_frames=1.0) == takes_over(
                 list(plain), tau, 0.0, FS, min_frames=1.0)
+
+
+def test_age_factors_are_the_powers_of_the_forgetting_and_read_only() -> None:
+    """The shared age factors of a block's frames are exactly forget^(k-1) ... 1."""
+    from perception.doa_evidence import age_factors
+
+    for forget in (math.exp(-0.008 / 0.4), math.exp(-0.008 / 0.2)):
+        for k in range(0, 9):
+            ages = age_factors(forget, k)
+            assert np.array_equal(ages, forget ** np.arange(k - 1, -1, -1))
+            assert not ages.flags.writeable
