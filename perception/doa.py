@@ -295,8 +295,9 @@ class DoaTracker:
         if frames.shape[0]:
             # bins outermost in memory, frames next, as a gather of the bins lays them out:
             # the sums over bins below then run in that order
-            spec = np.ascontiguousarray(np.fft.rfft(frames, self.nfft)[..., self.search.band]
-                                        .transpose(2, 0, 1)).transpose(1, 0, 2)
+            out = np.empty((self.nfft // 2 + 1, frames.shape[0], 2), dtype=complex)
+            np.fft.rfft(frames, self.nfft, out=out.transpose(1, 2, 0))
+            spec = out[self.search.band].transpose(1, 0, 2)
             spec_l, spec_r = spec[..., 0], spec[..., 1]
             power = 0.5 * (spec_l.real ** 2 + spec_l.imag ** 2
                            + spec_r.real ** 2 + spec_r.imag ** 2)

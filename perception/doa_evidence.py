@@ -152,7 +152,7 @@ class SecondTalker:
         k = lags_s.size
         ages = age_factors(self._forget, k)
         mass = _total(np.abs(weighted), axis=1)
-        self._hold(np.stack((lags_s, coherence, ages * mass, ages), axis=1))
+        self._hold(lags_s, coherence, ages * mass, ages)
         away = np.abs(lags_s - reported_tau_s) * self.fs > SECOND_LAG_SAMPLES
         if away.any():
             self.evidence.add(weighted[away], ages[away], lags_s[away], coherence[away],
@@ -173,15 +173,18 @@ class SecondTalker:
         return takes_over(self._frames[:self._held], tau, reported_tau_s, self.fs,
                           ratio=SECOND_RETURN_RATIO if back else SECOND_RATIO)
 
-    def _hold(self, rows: np.ndarray) -> None:
-        """Append frames' rows to the recent ones, dropping the oldest past ``_keep``."""
-        rows = rows[-self._keep:]
-        drop = max(0, self._held + rows.shape[0] - self._keep)
+    def _hold(self, *columns: np.ndarray) -> None:
+        """Append frames (their lags, coherence, weights, age factors) to the recent ones,
+        dropping the oldest past ``_keep``."""
+        k = min(columns[0].size, self._keep)
+        drop = max(0, self._held + k - self._keep)
         if drop:
             self._frames[:self._held - drop] = self._frames[drop:self._held]
             self._held -= drop
-        self._frames[self._held:self._held + rows.shape[0]] = rows
-        self._held += rows.shape[0]
+        rows = self._frames[self._held:self._held + k]
+        for j, column in enumerate(columns):
+            rows[:, j] = column[-k:]
+        self._held += k
 
 
 def _in_order_sum(x: np.ndarray) -> float:
