@@ -246,25 +246,30 @@ class DoaTracker:
         """Per frame and bin, the share of the power that is neither reverberant tail nor
         noise floor: large at onsets, where the direct sound dominates. ``power`` is
         (frames, bins) in time order; the tail and floor states run through them."""
-        share = np.empty_like(power)
-        tmp, den = np.empty(power.shape[1]), np.empty(power.shape[1])
+        # the floor and the tail each frame meets, run through the frames; the share then
+        # for all frames at once (the layout of ``power`` kept: the sums over bins follow it)
+        noise, tail = np.empty_like(power), np.empty_like(power)
         for i, p in enumerate(power):
-            if self._noise is None:
-                self._noise = p.copy()
-            else:  # a minimum tracker: follows drops at once, rises slowly (in place)
-                np.multiply(self._noise, self._rise, out=tmp)
-                np.minimum(p, tmp, out=self._noise)
-            # 1 - (tail + bias x floor) / (p + eps), clipped to [0, 1] (never -0, so
-            # maximum and minimum clip alike)
-            np.multiply(self._noise, _NOISE_BIAS, out=tmp)
-            np.add(self._reverb, tmp, out=tmp)
-            np.add(p, _EPS, out=den)
-            np.divide(tmp, den, out=tmp)
-            np.subtract(1.0, tmp, out=tmp)
-            np.maximum(tmp, 0.0, out=tmp)
-            np.minimum(tmp, 1.0, out=share[i])
+            if i:
+                np.multiply(noise[i - 1], self._rise, out=noise[i])
+            elif self._noise is None:
+                noise[i] = p
+            else:
+                np.multiply(self._noise, self._rise, out=noise[i])
+            if i or self._noise is not None:  # a minimum tracker: drops at once, rises slowly
+                np.minimum(p, noise[i], out=noise[i])
+            tail[i] = self._reverb
             np.maximum(self._reverb, p, out=self._reverb)
             np.multiply(self._reverb, self._tail, out=self._reverb)
+        self._noise = noise[-1].copy()
+        # 1 - (tail + bias x floor) / (p + eps), clipped to [0, 1] (never -0, so maximum and
+        # minimum clip alike)
+        share = np.multiply(noise, _NOISE_BIAS, out=noise)
+        np.add(tail, share, out=share)
+        np.divide(share, np.add(power, _EPS, out=tail), out=share)
+        np.subtract(1.0, share, out=share)
+        np.maximum(share, 0.0, out=share)
+        np.minimum(share, 1.0, out=share)
         return share
 
     def _frames(self, samples: np.ndarray) -> np.ndarray:
