@@ -313,7 +313,7 @@ class DoaTracker:
                 onset = share ** self.onset_power if self.onset_power != 1.0 else share
                 weighted = cross * onset * phat_weights(cross, self.beta)
                 corr = self.search.correlation(weighted)
-                best = np.argmax(corr, axis=1)
+                best = corr.argmax(axis=1)
                 peak = corr[np.arange(best.size), best]
                 total = _total(np.abs(weighted), axis=1) + _EPS
                 coherence = np.clip(peak / total, 0.0, 1.0)

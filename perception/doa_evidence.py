@@ -164,7 +164,7 @@ class SecondTalker:
         if near.all():
             return False
         corr[near] = -np.inf  # the second talker's peak, away from the reported one's
-        tau = float(search.lags_s[int(np.argmax(corr))])
+        tau = float(search.lags_s[int(corr.argmax())])
         self.tau_s = tau
         if self.evidence.lag_spread_s() * self.fs > SECOND_SPREAD_SAMPLES:
             return False  # scattered frames: echoes rather than a talker

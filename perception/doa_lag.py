@@ -50,7 +50,7 @@ class LagSearch:
     def peak(self, cross: np.ndarray) -> tuple[float, float, np.ndarray]:
         """(tau of the highest peak, its GCC value, the GCC on the grid)."""
         corr = self.correlation(cross)
-        i = int(np.argmax(corr))
+        i = int(corr.argmax())
         tau = float(self.lags_s[i])
         lo, hi = float(self.lags_s[max(0, i - 1)]), float(self.lags_s[min(corr.size - 1, i + 1)])
         value = float(corr[i])

@@ -217,7 +217,8 @@ class VoiceActivityDetector:
         self._band_n += 1
         self._mins.append(self._smooth)  # a new array every block, never changed
         if self._band_n >= self._still_len:
-            spread = self._band_db.max(axis=0) - self._band_db.min(axis=0)
+            spread = (np.maximum.reduce(self._band_db, axis=0)
+                      - np.minimum.reduce(self._band_db, axis=0))
             if (spread < 3.0).all():  # held still: that is the noise now
                 self._mins.keep_last(self._still_len)
         return _MIN_BIAS * self._mins.minimum() + _EPS
@@ -228,7 +229,7 @@ class VoiceActivityDetector:
         np.take(level_db, self._comb_idx, out=self._comb, mode="clip")  # in range: no checks
         peaks, mids = _total(self._comb, axis=2)
         z = (peaks - mids) * self._z_scale
-        i = int(np.argmax(z))
+        i = int(z.argmax())
         return float(z[i]), float(self._f0[i])
 
     def _modulation(self, level_db: float) -> float:
