@@ -285,8 +285,8 @@ class DoaTracker:
         end = data.shape[0] - self._pending
         self._buf = data[-self.frame:]
         out = np.empty((count, 2, self.frame))
-        # each frame starts past the buffer's beginning: the oldest one completed at least
-        # one sample after the last block's frames
+        # every frame lies inside ``data``: the oldest one this block completes starts at
+        # least one sample into the kept buffer, a hop after the last block's newest frame
         for i in range(count):
             start = end - self.frame - self.hop * (count - 1 - i)
             np.multiply(data[start:start + self.frame].T, self.window, out=out[i])
@@ -320,7 +320,7 @@ class DoaTracker:
                 if self.coherence_power > 0:
                     weighted = weighted * (coherence ** self.coherence_power)[:, None]
                 lag = self.search.lags_s[best]
-                mean_share = _total(share, axis=1) / share.shape[1]  # its mean
+                mean_share = _total(share, axis=1) / share.shape[1]  # share.mean(axis=1)
                 if self._changed(lag, coherence):
                     self._forget_evidence()  # another talker: their own frames from now on
                 ages = age_factors(self._forget, frames.shape[0])
