@@ -278,7 +278,7 @@ class DoaTracker:
         x = np.asarray(samples, dtype=float)
         if x.ndim != 2 or x.shape[1] < 2:
             raise ValueError("a DOA block must have shape (n, 2)")
-        data = np.vstack((self._buf, x[:, :2]))
+        data = np.concatenate((self._buf, x[:, :2]))
         self._pending += x.shape[0]
         count = self._pending // self.hop
         self._pending -= count * self.hop
