@@ -7,7 +7,8 @@ reached the LEFT microphone (channel 0) first, so the source is on the left; the
 ``gcc_phat`` is the textbook estimator on one pair of frames: the cross-spectrum weighted by
 PHAT-beta (1 / |G|^beta), limited to a band and optionally by each bin's SNR, evaluated
 directly as a band-limited function of the lag on a quarter-sample grid within
-+-``max_tau_s`` and refined by Newton steps on that exact function (no parabola bias).
++-``max_tau_s`` and refined by Newton steps on that exact function (no parabola bias; the
+search is ``perception.doa_lag``).
 
 ``DoaTracker`` is the estimator for a stream of blocks in a room. Echoes pull a plain GCC-PHAT
 peak toward broadside, the floor and ceiling reflections most: they come from the source's
@@ -38,7 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perception.doa_evidence import Evidence, SecondTalker
+from perception.doa_evidence import Evidence, SecondTalker, age_factors
+from perception.doa_lag import gcc_lags_s as gcc_lags_s  # re-exported: part of this API
+from perception.doa_lag import lag_search
 from perception.doa_sigma import broadside_correction, cone_sigma_rad
 
 SPEED_OF_SOUND_M_S = 343.0
@@ -52,6 +55,7 @@ CHANGE_LAG_SAMPLES = 3.0
 CHANGE_KEEP_SAMPLES = 1.5
 CHANGE_AGREE_SAMPLES = 1.5
 CHANGE_COHERENCE = 0.3
+_total = np.add.reduce  # ndarray.sum without its Python layers: the same sums
 _NONE = np.empty((0, 0), dtype=complex)  # no voiced frames in a block
 _NONE_1D = np.empty(0)
 
@@ -68,78 +72,10 @@ def max_tau_s(spacing_m: float, speed_of_sound_m_s: float = SPEED_OF_SOUND_M_S) 
     return spacing_m / speed_of_sound_m_s
 
 
-def gcc_lags_s(fs: float, max_tau_s: float, step_samples: float = 0.25) -> np.ndarray:
-    """The lag grid of ``gcc_phat``'s correlation: +-max_tau_s in about quarter samples."""
-    half = max(1, int(math.ceil(max_tau_s * fs / step_samples)))
-    return np.linspace(-max_tau_s, max_tau_s, 2 * half + 1)
-
-
 def gcc_nfft(n: int, fs: float, max_tau_s: float) -> int:
     """The FFT length ``gcc_phat`` uses for frames of ``n`` samples (zero-padded past the
     largest lag, so the correlation does not wrap around)."""
     return 1 << int(math.ceil(math.log2(n + int(math.ceil(max_tau_s * fs)) + 1)))
-
-
-class _LagSearch:
-    """The band-limited GCC as a function of the lag for one FFT size and band: evaluated on
-    a grid of lags within +-max_tau and refined by Newton steps."""
-
-    def __init__(self, nfft: int, fs: float, max_tau: float, band_hz: tuple[float, float],
-                 step_samples: float = 0.25) -> None:
-        freqs = np.fft.rfftfreq(nfft, 1.0 / fs)
-        self.bins = np.flatnonzero((freqs >= band_hz[0]) & (freqs <= band_hz[1]))
-        if self.bins.size == 0:
-            raise ValueError(f"no FFT bin in {band_hz} Hz at nfft {nfft}, fs {fs}")
-        self.omega = 2.0 * np.pi * freqs[self.bins]
-        self.omega2 = self.omega ** 2
-        self.max_tau = max_tau
-        self.lags_s = gcc_lags_s(fs, max_tau, step_samples)
-        self.grid_step = float(self.lags_s[1] - self.lags_s[0])
-        # Re(G e^{-j w tau}) = Re(G) cos(w tau) + Im(G) sin(w tau): two real products, which
-        # are faster than one complex one and keep BLAS from waking threads for tiny sizes
-        phase = np.outer(self.omega, self.lags_s)
-        self._cos = np.ascontiguousarray(np.cos(phase))
-        self._sin = np.ascontiguousarray(np.sin(phase))
-
-    def correlation(self, cross: np.ndarray) -> np.ndarray:
-        """GCC on the lag grid of weighted cross-spectra restricted to ``bins`` (the last
-        axis; one row per frame for 2-D input)."""
-        return cross.real @ self._cos + cross.imag @ self._sin
-
-    def peak(self, cross: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(tau of the highest peak, its GCC value, the GCC on the grid)."""
-        corr = self.correlation(cross)
-        i = int(np.argmax(corr))
-        tau = float(self.lags_s[i])
-        lo, hi = float(self.lags_s[max(0, i - 1)]), float(self.lags_s[min(corr.size - 1, i + 1)])
-        value = float(corr[i])
-        for _ in range(3):  # Newton on r'(tau) = 0, kept inside the grid cell
-            rot = cross * np.exp(-1j * self.omega * tau)
-            value = float(rot.real.sum())
-            d1 = float((self.omega * rot.imag).sum())  # d/dtau of Re(sum rot)
-            d2 = -float((self.omega2 * rot.real).sum())
-            if d2 >= 0:
-                break
-            step = -d1 / d2
-            tau = min(hi, max(lo, tau + step))
-            if abs(step) < 1e-3 * self.grid_step:
-                break
-        else:
-            value = float((cross * np.exp(-1j * self.omega * tau)).real.sum())
-        return min(self.max_tau, max(-self.max_tau, tau)), value, corr
-
-
-_SEARCH_CACHE: dict[tuple, _LagSearch] = {}
-
-
-def _search(nfft: int, fs: float, max_tau: float, band_hz: tuple[float, float]) -> _LagSearch:
-    key = (nfft, float(fs), float(max_tau), tuple(band_hz))
-    found = _SEARCH_CACHE.get(key)
-    if found is None:
-        if len(_SEARCH_CACHE) > 32:
-            _SEARCH_CACHE.clear()
-        found = _SEARCH_CACHE[key] = _LagSearch(nfft, fs, max_tau, band_hz)
-    return found
 
 
 def phat_weights(cross: np.ndarray, beta: float) -> np.ndarray:
@@ -171,7 +107,7 @@ def gcc_phat(x_left: np.ndarray, x_right: np.ndarray, fs: float, max_tau_s: floa
         w = np.hanning(n)
         xl, xr = xl * w, xr * w
     spec_l, spec_r = np.fft.rfft(xl, nfft), np.fft.rfft(xr, nfft)
-    search = _search(nfft, fs, max_tau_s, (band_hz[0], min(band_hz[1], 0.49 * fs)))
+    search = lag_search(nfft, fs, max_tau_s, (band_hz[0], min(band_hz[1], 0.49 * fs)))
     cross = (spec_l * np.conj(spec_r))[search.bins]
     weights = phat_weights(cross, beta)
     if noise_psd is not None:
@@ -250,7 +186,7 @@ class DoaTracker:
         self.change_frames = change_frames
         self.sigma_scale = sigma_scale
         top = min(band_hz[1], 0.49 * self.fs)
-        self.search = _search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
+        self.search = lag_search(self.nfft, self.fs, self.max_tau, (band_hz[0], top))
         hop_s = self.hop / self.fs
         self.memory_s = memory_s
         self._forget = math.exp(-hop_s / memory_s)
@@ -310,33 +246,51 @@ class DoaTracker:
         """Per frame and bin, the share of the power that is neither reverberant tail nor
         noise floor: large at onsets, where the direct sound dominates. ``power`` is
         (frames, bins) in time order; the tail and floor states run through them."""
-        share = np.empty_like(power)
+        # the floor and the tail each frame meets, run through the frames; the share then
+        # for all frames at once (the layout of ``power`` kept: the sums over bins follow it)
+        noise, tail = np.empty_like(power), np.empty_like(power)
         for i, p in enumerate(power):
-            if self._noise is None:
-                self._noise = p.copy()
-            else:  # a minimum tracker: follows drops at once, rises slowly
-                self._noise = np.minimum(p, self._noise * self._rise)
-            expected = self._reverb + _NOISE_BIAS * self._noise
-            share[i] = np.clip(1.0 - expected / (p + _EPS), 0.0, 1.0)
-            self._reverb = self._tail * np.maximum(self._reverb, p)
+            if i:
+                np.multiply(noise[i - 1], self._rise, out=noise[i])
+            elif self._noise is None:
+                noise[i] = p
+            else:
+                np.multiply(self._noise, self._rise, out=noise[i])
+            if i or self._noise is not None:  # a minimum tracker: drops at once, rises slowly
+                np.minimum(p, noise[i], out=noise[i])
+            tail[i] = self._reverb
+            np.maximum(self._reverb, p, out=self._reverb)
+            np.multiply(self._reverb, self._tail, out=self._reverb)
+        self._noise = noise[-1].copy()
+        # 1 - (tail + bias x floor) / (p + eps), clipped to [0, 1] (never -0, so maximum and
+        # minimum clip alike)
+        share = np.multiply(noise, _NOISE_BIAS, out=noise)
+        np.add(tail, share, out=share)
+        np.divide(share, np.add(power, _EPS, out=tail), out=share)
+        np.subtract(1.0, share, out=share)
+        np.maximum(share, 0.0, out=share)
+        np.minimum(share, 1.0, out=share)
         return share
 
     def _frames(self, samples: np.ndarray) -> np.ndarray:
-        """The analysis frames completed by this block, shape (frames, frame, 2)."""
+        """The analysis frames completed by this block, windowed and channel-major: shape
+        (frames, 2, frame), each channel's frame contiguous for the FFT."""
         x = np.asarray(samples, dtype=float)
         if x.ndim != 2 or x.shape[1] < 2:
             raise ValueError("a DOA block must have shape (n, 2)")
-        data = np.vstack((self._buf, x[:, :2]))
+        data = np.concatenate((self._buf, x[:, :2]))
         self._pending += x.shape[0]
         count = self._pending // self.hop
         self._pending -= count * self.hop
         end = data.shape[0] - self._pending
-        starts = end - self.frame - self.hop * np.arange(count - 1, -1, -1)
         self._buf = data[-self.frame:]
-        if count == 0:
-            return np.empty((0, self.frame, 2))
-        idx = starts[:, None] + np.arange(self.frame)[None, :]
-        return data[np.maximum(idx, 0)]
+        out = np.empty((count, 2, self.frame))
+        # every frame lies inside ``data``: the oldest one this block completes starts at
+        # least one sample into the kept buffer, a hop after the last block's newest frame
+        for i in range(count):
+            start = end - self.frame - self.hop * (count - 1 - i)
+            np.multiply(data[start:start + self.frame].T, self.window, out=out[i])
+        return out
 
     def step(self, samples: np.ndarray, voiced: bool = True) -> DoaEstimate:
         """The direction after this block."""
@@ -344,8 +298,11 @@ class DoaTracker:
             self._forget_evidence()  # a voice after a silence: maybe another speaker
         frames = self._frames(samples)
         if frames.shape[0]:
-            spec = np.fft.rfft(frames * self.window[None, :, None], self.nfft, axis=1)
-            spec = spec[:, self.search.bins]
+            # bins outermost in memory, frames next, as a gather of the bins lays them out:
+            # the sums over bins below then run in that order
+            out = np.empty((self.nfft // 2 + 1, frames.shape[0], 2), dtype=complex)
+            np.fft.rfft(frames, self.nfft, out=out.transpose(1, 2, 0))
+            spec = out[self.search.band].transpose(1, 0, 2)
             spec_l, spec_r = spec[..., 0], spec[..., 1]
             power = 0.5 * (spec_l.real ** 2 + spec_l.imag ** 2
                            + spec_r.real ** 2 + spec_r.imag ** 2)
@@ -356,17 +313,17 @@ class DoaTracker:
                 onset = share ** self.onset_power if self.onset_power != 1.0 else share
                 weighted = cross * onset * phat_weights(cross, self.beta)
                 corr = self.search.correlation(weighted)
-                best = np.argmax(corr, axis=1)
+                best = corr.argmax(axis=1)
                 peak = corr[np.arange(best.size), best]
-                total = np.abs(weighted).sum(axis=1) + _EPS
+                total = _total(np.abs(weighted), axis=1) + _EPS
                 coherence = np.clip(peak / total, 0.0, 1.0)
                 if self.coherence_power > 0:
                     weighted = weighted * (coherence ** self.coherence_power)[:, None]
                 lag = self.search.lags_s[best]
-                mean_share = share.mean(axis=1)
+                mean_share = _total(share, axis=1) / share.shape[1]  # share.mean(axis=1)
                 if self._changed(lag, coherence):
                     self._forget_evidence()  # another talker: their own frames from now on
-                ages = self._forget ** np.arange(frames.shape[0] - 1, -1, -1)
+                ages = age_factors(self._forget, frames.shape[0])
                 self._ev.add(weighted, ages, lag, coherence, mean_share)
                 if self.second_talker and self.second.step(
                         frames.shape[0], weighted, lag, coherence, mean_share, self._tau,

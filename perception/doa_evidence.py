@@ -23,8 +23,9 @@ by their coherence.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -39,6 +40,18 @@ SECOND_SPREAD_SAMPLES = 1.5  # the second evidence's frames peak this close toge
 SECOND_MEMORY_S = 0.2  # forgetting time of the second evidence and of the frame counts
 SECOND_RETURN_S = 1.0  # for this long after a takeover, the talker taken over from ...
 SECOND_RETURN_RATIO = 2.0  # ... takes the report back only with this ratio (no ping-pong)
+
+
+_total = np.add.reduce  # ndarray.sum without its Python layers: the same sums
+
+
+@functools.lru_cache(maxsize=64)
+def age_factors(forget: float, frames: int) -> np.ndarray:
+    """The age factors of a block's ``frames`` frames, oldest first: forget^(frames-1) ... 1
+    (read only, shared: blocks bring the same few counts of frames again and again)."""
+    ages = forget ** np.arange(frames - 1, -1, -1)
+    ages.flags.writeable = False
+    return ages
 
 
 class Evidence:
@@ -72,14 +85,14 @@ class Evidence:
         """Accumulate frames: ``weighted`` (frames, bins) cross-spectra, each frame's age
         factor, own GCC peak lag, coherence and mean direct share."""
         self.acc += ages @ weighted
-        mass = np.abs(weighted).sum(axis=1)
+        mass = _total(np.abs(weighted), axis=1)
         self.abs += float(ages @ mass)
         w = ages * mass
-        self.lag_w += float(w.sum())
+        self.lag_w += float(_total(w))
         self.lag_m1 += float(w @ lags_s)
         self.lag_m2 += float(w @ lags_s ** 2)
         self.lag_w2 += float(w @ w)
-        self.n += float(ages.sum())
+        self.n += float(_total(ages))
         self.coh += float(ages @ coherence)
         self.share += float(ages @ share)
 
@@ -119,28 +132,27 @@ class SecondTalker:
         self._return_left_s = SECOND_RETURN_S if taken_from_s is not None else 0.0
         self.evidence = Evidence(self.bins)
         self.tau_s: float | None = None  # the second delay, once there is evidence
-        # recent voiced frames: (own peak lag s, coherence, weight, age factor), aged as they go
-        self._frames: deque[tuple[float, float, float, float]] = deque(maxlen=self._keep)
+        # the last ``_keep`` voiced frames, oldest first, a row each: (own peak lag s,
+        # coherence, weight, age factor), the last two aged as they go
+        self._frames = np.zeros((self._keep, 4))
+        self._held = 0
 
     def step(self, frames: int, weighted: np.ndarray, lags_s: np.ndarray,
              coherence: np.ndarray, share: np.ndarray, reported_tau_s: float | None,
              search) -> bool:
         """Age by ``frames`` hops, take this block's voiced frames (``weighted`` cross-spectra,
         their own peak lags, coherence and mean direct share; ``search`` the tracker's
-        ``_LagSearch``) and say whether the second talker takes over."""
+        ``perception.doa_lag.LagSearch``) and say whether the second talker takes over."""
         decay = self._forget ** frames
         self._return_left_s = max(0.0, self._return_left_s - frames * self._hop_s)
         self.evidence.decay(decay)
-        self._frames = deque(((lag, coh, w * decay, a * decay)
-                              for lag, coh, w, a in self._frames), maxlen=self._keep)
+        self._frames[:self._held, 2:] *= decay
         if reported_tau_s is None or lags_s.size == 0:
             return False
         k = lags_s.size
-        ages = self._forget ** np.arange(k - 1, -1, -1)
-        mass = np.abs(weighted).sum(axis=1)
-        for lag, coh, w, a in zip(lags_s.tolist(), coherence.tolist(),
-                                  (ages * mass).tolist(), ages.tolist()):
-            self._frames.append((lag, coh, w, a))
+        ages = age_factors(self._forget, k)
+        mass = _total(np.abs(weighted), axis=1)
+        self._hold(lags_s, coherence, ages * mass, ages)
         away = np.abs(lags_s - reported_tau_s) * self.fs > SECOND_LAG_SAMPLES
         if away.any():
             self.evidence.add(weighted[away], ages[away], lags_s[away], coherence[away],
@@ -152,30 +164,47 @@ class SecondTalker:
         if near.all():
             return False
         corr[near] = -np.inf  # the second talker's peak, away from the reported one's
-        tau = float(search.lags_s[int(np.argmax(corr))])
+        tau = float(search.lags_s[int(corr.argmax())])
         self.tau_s = tau
         if self.evidence.lag_spread_s() * self.fs > SECOND_SPREAD_SAMPLES:
             return False  # scattered frames: echoes rather than a talker
         back = (self._return_left_s > 0.0 and self.taken_from_s is not None
                 and abs(tau - self.taken_from_s) * self.fs <= SECOND_AGREE_SAMPLES)
-        return takes_over(list(self._frames), tau, reported_tau_s, self.fs,
+        return takes_over(self._frames[:self._held], tau, reported_tau_s, self.fs,
                           ratio=SECOND_RETURN_RATIO if back else SECOND_RATIO)
 
+    def _hold(self, *columns: np.ndarray) -> None:
+        """Append frames (their lags, coherence, weights, age factors) to the recent ones,
+        dropping the oldest past ``_keep``."""
+        k = min(columns[0].size, self._keep)
+        drop = max(0, self._held + k - self._keep)
+        if drop:
+            self._frames[:self._held - drop] = self._frames[drop:self._held]
+            self._held -= drop
+        rows = self._frames[self._held:self._held + k]
+        for j, column in enumerate(columns):
+            rows[:, j] = column[-k:]
+        self._held += k
 
-def takes_over(frames: list[tuple[float, float, float, float]], second_tau_s: float,
-               reported_tau_s: float, fs: float, min_frames: float = SECOND_MIN_FRAMES,
-               ratio: float = SECOND_RATIO) -> bool:
-    """Whether recent frames ((own peak lag s, coherence, weight, age factor) each, the
-    weight already aged) favour the second delay: at least ``min_frames`` coherent frames
-    (each counted by its age factor, the newest 1) agree with it, and they weigh at least
-    ``ratio`` times the frames that agree with the reported delay."""
-    new_w = old_w = new_n = 0.0
-    for lag, coh, w, age in frames:
-        if coh < SECOND_COHERENCE:
-            continue
-        if abs(lag - second_tau_s) * fs <= SECOND_AGREE_SAMPLES:
-            new_w += w
-            new_n += age
-        elif abs(lag - reported_tau_s) * fs <= SECOND_KEEP_SAMPLES:
-            old_w += w
+
+def _in_order_sum(x: np.ndarray) -> float:
+    """0 plus each value in turn, oldest first (as a running total would)."""
+    return float(np.add.accumulate(x)[-1]) if x.size else 0.0
+
+
+def takes_over(frames: Sequence[tuple[float, float, float, float]] | np.ndarray,
+               second_tau_s: float, reported_tau_s: float, fs: float,
+               min_frames: float = SECOND_MIN_FRAMES, ratio: float = SECOND_RATIO) -> bool:
+    """Whether recent frames ((own peak lag s, coherence, weight, age factor) each, or an
+    array of such rows; the weight already aged) favour the second delay: at least
+    ``min_frames`` coherent frames (each counted by its age factor, the newest 1) agree with
+    it, and they weigh at least ``ratio`` times the frames that agree with the reported
+    delay."""
+    f = np.asarray(frames, dtype=float).reshape(-1, 4)
+    lag, w = f[:, 0], f[:, 2]
+    counted = ~(f[:, 1] < SECOND_COHERENCE)
+    new = counted & (np.abs(lag - second_tau_s) * fs <= SECOND_AGREE_SAMPLES)
+    old = counted & ~new & (np.abs(lag - reported_tau_s) * fs <= SECOND_KEEP_SAMPLES)
+    new_w, new_n = _in_order_sum(w[new]), _in_order_sum(f[new, 3])
+    old_w = _in_order_sum(w[old])
     return new_n >= min_frames and new_w > 0.0 and new_w >= ratio * old_w
