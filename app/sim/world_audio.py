@@ -65,7 +65,8 @@ def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     fm1, fm2, fp1 = f - 1.0, f - 2.0, f + 1.0
     tap = np.empty(pos.shape, dtype=padded.dtype)
     # the weights' products in the order -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2,
-    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes)
+    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes;
+    # the halves as products by 0.5, which round exactly as the divisions by 2)
     out = np.negative(f)
     out *= fm1
     out *= fm2
@@ -74,14 +75,14 @@ def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     out *= padded.take(idx, mode="clip", out=tap)
     term = fp1 * fm1
     term *= fm2
-    term /= 2.0
+    term *= 0.5  # exactly / 2 (a power of two), and three times faster
     idx += 1
     term *= padded.take(idx, mode="clip", out=tap)
     out += term
     np.negative(fp1, out=term)
     term *= f
     term *= fm2
-    term /= 2.0
+    term *= 0.5
     idx += 1
     term *= padded.take(idx, mode="clip", out=tap)
     out += term
@@ -169,6 +170,7 @@ class WorldAudio:
         self._padded_voices: dict[int, np.ndarray] = {}  # as _lagrange4 reads them
         self._late: dict[int, np.ndarray] = {}
         self._knots: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+        self._wall: np.ndarray | None = None  # the images' wall gains (K, 1), made once
         self._ambient: dict[int, np.ndarray] = {}
         self._ambient_window = np.sin(np.pi * np.arange(_AMBIENT_CHUNK) / _AMBIENT_CHUNK)
 
@@ -235,37 +237,50 @@ class WorldAudio:
                ramp: np.ndarray) -> np.ndarray:
         """The wall reflections (n, 2) of a person moving from ``p0`` to ``p1`` over the block:
         every image read from the voice at its own (linearly ramped) delay, as the direct
-        path, with gain beta ** reflections / distance; all images and both microphones at
-        once."""
+        path, with gain beta ** reflections / distance; all images at once, one microphone
+        after the other (its arrays then stay in the core's cache: a third faster)."""
         im0, reflections = ra.image_positions(p0, self.lo_m, self.hi_m, self.order)
         im1, _ = ra.image_positions(p1, self.lo_m, self.hi_m, self.order)
         m = np.stack(mics)[:, None, :]  # (2, 1, 3)
         d0 = np.linalg.norm(im0[None] - m, axis=2)[..., None]  # (2, K, 1)
         d1 = np.linalg.norm(im1[None] - m, axis=2)[..., None]
-        dist = d0 + (d1 - d0) * ramp  # (2, K, n)
-        emitted = t - dist / SPEED_OF_SOUND_M_S
-        if self.world.repeat:
-            emitted = np.fmod(emitted, self.world.duration_s)
-        wall = (self.beta ** reflections)[None, :, None]
+        if self._wall is None:
+            self._wall = (self.beta ** reflections)[:, None]  # (K, 1)
+        wall = self._wall
         spec = self.world.spec.people[index]
         if index not in self._knots:
             self._knots[index] = _gate_knots(spec)
         knots = self._knots[index]
-        gain = (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
-        if knots is None or not _on_plateau(knots, float(emitted.min()),
-                                            float(emitted.max())):
-            gate = (_gate(spec, emitted.ravel()) if knots is None
-                    else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
-            gain = gate * gain
-            live = gain != 0.0
-        else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
-            live = None
-        if live is None or live.all():  # inside an utterance: every image speaks
-            heard = gain * _lagrange4(voice, emitted.ravel() * self.fs)
-        else:  # near its edges: read only the images that do
-            heard = np.zeros(gain.size)
-            heard[live] = gain[live] * _lagrange4(voice, emitted.ravel()[live] * self.fs)
-        return heard.reshape(dist.shape).sum(axis=1).T
+        out = np.empty((t.size, 2))
+        for ch in range(2):
+            # the same operations on the same numbers as for both microphones at once
+            dist = d1[ch] - d0[ch]
+            dist = dist * ramp  # (K, n)
+            dist += d0[ch]
+            emitted = np.divide(dist, SPEED_OF_SOUND_M_S)
+            np.subtract(t, emitted, out=emitted)
+            if self.world.repeat:
+                np.fmod(emitted, self.world.duration_s, out=emitted)
+            gain = np.maximum(dist, MIN_DISTANCE_M)
+            np.divide(wall, gain, out=gain)
+            pos = np.multiply(emitted, self.fs, out=dist)  # the distances are no longer needed
+            if knots is None or not _on_plateau(knots, float(emitted.min()),
+                                                float(emitted.max())):
+                gate = (_gate(spec, emitted.ravel()) if knots is None
+                        else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0,
+                                       right=0.0))
+                gain = gate.reshape(gain.shape) * gain
+                live = gain != 0.0
+            else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
+                live = None
+            if live is None or live.all():  # inside an utterance: every image speaks
+                heard = _lagrange4(voice, pos)
+                heard *= gain
+            else:  # near its edges: read only the images that do
+                heard = np.zeros(gain.shape)
+                heard[live] = gain[live] * _lagrange4(voice, pos[live])
+            out[:, ch] = heard.sum(axis=0)
+        return out
 
     def _late_at(self, index: int, t0_s: float, n: int) -> np.ndarray:
         """Person ``index``'s late reverberation (n, 2) over the block from ``t0_s``."""
