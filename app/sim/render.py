@@ -72,13 +72,29 @@ class _Noise:
 _NOISE = _Noise()
 
 
+_CENTRE_RAYS: dict[bytes, np.ndarray] = {}  # by camera model (its intrinsics' bytes)
+
+
+def _centre_rays(cam_model: CameraModel) -> np.ndarray:
+    """The unit rays (h, 3) through the image's centre column, in the camera's frame: the
+    same for every frame of a camera, so made once per camera model."""
+    key = b"".join((np.array([cam_model.width_px, cam_model.height_px]).tobytes(),
+                    cam_model.camera_matrix.tobytes(), cam_model.dist.tobytes()))
+    rays = _CENTRE_RAYS.get(key)
+    if rays is None:
+        h = cam_model.height_px
+        rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]),
+                                      np.arange(h, dtype=float))
+        rays.setflags(write=False)
+        _CENTRE_RAYS[key] = rays
+    return rays
+
+
 def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray:
     """The room's column (h, 3): a floor darkening with range and a wall lit from above, split
     where the camera's rays (through the image's centre column) meet the floor at the wall."""
     h = cam_model.height_px
-    rows = np.arange(h, dtype=float)
-    rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]), rows)
-    d = rays @ pose.rotation.T
+    d = _centre_rays(cam_model) @ pose.rotation.T
     height = max(float(pose.position_m[2]), 0.05)
     horiz = np.hypot(d[:, 0], d[:, 1])
     down = d[:, 2] < -1e-6
@@ -94,10 +110,23 @@ def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray
     return np.clip(colour, 0, 255).astype(np.uint8)
 
 
+def _spread(column: np.ndarray, width: int) -> np.ndarray:
+    """The column (h, 3) repeated across ``width`` columns (h, width, 3): the filled part
+    copied onto the rest, doubling each time (a few block copies; half the time of
+    OpenCV's nearest-neighbour resize, which is five times faster than numpy's repeat)."""
+    img = np.empty((column.shape[0], width, column.shape[1]), dtype=column.dtype)
+    img[:, 0] = column
+    done = 1
+    while done < width:
+        step = min(done, width - done)
+        img[:, done:done + step] = img[:, :step]
+        done += step
+    return img
+
+
 def _noisy_background(column: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """The background's column spread across the rows (by OpenCV: nearest neighbour copies
-    exactly, 5x faster than numpy's copy of a broadcast view), plus the noise."""
-    img = cv2.resize(column[:, None, :], noise.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+    """The background's column spread across the rows, plus the noise."""
+    img = _spread(column, noise.shape[1])
     return cv2.add(img, noise, dst=img)
 
 

@@ -293,9 +293,11 @@ class WorldAudio:
             out += late[scenario]
             ringing = (idx >= period) & (scenario + period < late.shape[0])  # the last period
             out[ringing] += late[scenario[ringing] + period]
-        else:
-            ok = (idx >= 0) & (idx < late.shape[0])
-            out[ok] = late[idx[ok]]
+        else:  # the block's samples within the field, a slice of both
+            first = int(idx[0])
+            lo, hi = max(first, 0), min(first + n, late.shape[0])
+            if lo < hi:
+                out[lo - first:hi - first] = late[lo:hi]
         return out
 
     def _ambient_chunk(self, k: int) -> np.ndarray:
@@ -313,11 +315,12 @@ class WorldAudio:
     def _ambient_at(self, t0_s: float, n: int) -> np.ndarray:
         """The room's diffuse noise (n, 2), unit RMS, over the block from ``t0_s``."""
         hop = _AMBIENT_CHUNK // 2
-        idx = int(round(t0_s * self.fs)) + np.arange(n)
+        first = int(round(t0_s * self.fs))
         out = np.zeros((n, 2))
-        for k in range(int(idx[0] // hop) - 1, int(idx[-1] // hop) + 1):
-            sel = (idx >= k * hop) & (idx < k * hop + _AMBIENT_CHUNK)
-            out[sel] += self._ambient_chunk(k)[idx[sel] - k * hop]
+        for k in range(first // hop - 1, (first + n - 1) // hop + 1):
+            # the block's samples within chunk k: a slice of both
+            lo, hi = max(first, k * hop), min(first + n, k * hop + _AMBIENT_CHUNK)
+            out[lo - first:hi - first] += self._ambient_chunk(k)[lo - k * hop:hi - k * hop]
         return out
 
     def block(self, t0_s: float, n: int,
