@@ -110,3 +110,43 @@ def test_late_field_and_ambient_noise_as_slices_are_bit_identical(cfg: RobotConf
         for n in (1, 320, 777, 20000):
             assert audio._late_at(0, t0, n).tobytes() == _plain_late_at(audio, 0, t0, n).tobytes()
             assert audio._ambient_at(t0, n).tobytes() == _plain_ambient_at(audio, t0, n).tobytes()
+
+
+def _plain_direct(audio: WorldAudio, spec: PersonSpec, voice: np.ndarray, p0: np.ndarray,
+                  p1: np.ndarray, mics: tuple[np.ndarray, np.ndarray], t: np.ndarray,
+                  ramp: np.ndarray, out: np.ndarray) -> None:
+    """The direct sound as first written: one microphone after the other."""
+    for ch, mic in enumerate(mics):
+        d0, d1 = np.linalg.norm(p0 - mic), np.linalg.norm(p1 - mic)
+        dist = d0 + (d1 - d0) * ramp
+        emitted = t - dist / SPEED_OF_SOUND_M_S
+        if audio.world.repeat:
+            emitted = np.fmod(emitted, audio.world.duration_s)
+        gain = _gate(spec, emitted) / np.maximum(dist, MIN_DISTANCE_M)
+        if not gain.any():
+            continue
+        out[:, ch] += gain * _lagrange4(voice, emitted * audio.fs)
+
+
+@pytest.mark.parametrize(("repeat", "overlapping"), [(False, False), (True, False),
+                                                     (False, True)])
+def test_direct_sound_of_both_microphones_at_once_is_bit_identical(
+        cfg: RobotConfig, repeat: bool, overlapping: bool) -> None:
+    audio = WorldAudio(_world(repeat, overlapping), cfg, seed=3)
+    audio.voice(0)
+    voice = audio._padded_voices[0]
+    spec = audio.world.spec.people[0]
+    n = 320
+    ramp = np.arange(n) / n
+    rng = np.random.default_rng(8)
+    for t0 in (0.4, 0.49, 0.4995, 0.52, 0.8, 1.19, 1.1999, 1.21, 1.45, 1.9, 2.0, 2.05, 2.99, 3.3):
+        mics = audio.microphones_m(rng.uniform(-0.5, 0.5, 3) + (0.0, 0.0, 1.2),
+                                   rng.uniform(-1.0, 1.0, 3))
+        t = t0 + np.arange(n) / audio.fs
+        p0 = np.asarray(audio.world.position_at(0, t0))
+        p1 = np.asarray(audio.world.position_at(0, t0 + n / audio.fs))
+        start = rng.standard_normal((n, 2))
+        fast, plain = start.copy(), start.copy()
+        audio._direct(spec, voice, p0, p1, mics, t, ramp, fast)
+        _plain_direct(audio, spec, voice, p0, p1, mics, t, ramp, plain)
+        assert fast.tobytes() == plain.tobytes()

@@ -171,6 +171,7 @@ class WorldAudio:
         self._late: dict[int, np.ndarray] = {}
         self._knots: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
         self._wall: np.ndarray | None = None  # the images' wall gains (K, 1), made once
+        self._spans: dict[int, tuple[float, float]] = {}  # first start, last end of speech
         self._ambient: dict[int, np.ndarray] = {}
         self._ambient_window = np.sin(np.pi * np.arange(_AMBIENT_CHUNK) / _AMBIENT_CHUNK)
 
@@ -282,6 +283,28 @@ class WorldAudio:
             out[:, ch] = heard.sum(axis=0)
         return out
 
+    def _direct(self, spec: PersonSpec, voice: np.ndarray, p0: np.ndarray, p1: np.ndarray,
+                mics: tuple[np.ndarray, np.ndarray], t: np.ndarray, ramp: np.ndarray,
+                out: np.ndarray) -> None:
+        """Add to ``out`` (n, 2) the direct sound of a person moving from ``p0`` to ``p1``:
+        the voice read at the ramped delay, gated, over the distance; both microphones in
+        one read (the same numbers as one after the other), a silent one left out."""
+        d0 = np.array([[np.linalg.norm(p0 - mic)] for mic in mics])  # (2, 1)
+        d1 = np.array([[np.linalg.norm(p1 - mic)] for mic in mics])
+        dist = d0 + (d1 - d0) * ramp  # (2, n): people move little within a block
+        emitted = t - dist / SPEED_OF_SOUND_M_S
+        if self.world.repeat:
+            emitted = np.fmod(emitted, self.world.duration_s)  # as scenario_time
+        gain = _gate(spec, emitted.ravel()).reshape(dist.shape)
+        gain /= np.maximum(dist, MIN_DISTANCE_M)
+        speaks = gain.any(axis=1)
+        if not speaks.any():
+            return
+        heard = _lagrange4(voice, emitted * self.fs)
+        for ch in range(2):
+            if speaks[ch]:
+                out[:, ch] += gain[ch] * heard[ch]
+
     def _late_at(self, index: int, t0_s: float, n: int) -> np.ndarray:
         """Person ``index``'s late reverberation (n, 2) over the block from ``t0_s``."""
         late = self.late_field(index)
@@ -344,7 +367,10 @@ class WorldAudio:
                 continue
             if self.beta > 0 and n > 0:
                 out += self._late_at(i, t0_s, n)
-            first, last = min(s for s, _ in spec.speaking), max(e for _, e in spec.speaking)
+            if i not in self._spans:
+                self._spans[i] = (min(s for s, _ in spec.speaking),
+                                  max(e for _, e in spec.speaking))
+            first, last = self._spans[i]
             if not near_wrap and (w1 < first or w0 > last + self._travel_s):
                 continue
             p0 = np.asarray(self.world.position_at(i, t0_s))
@@ -353,16 +379,7 @@ class WorldAudio:
             voice = self._padded_voices[i]
             if self.beta > 0 and (near_wrap or _speaks_within(spec, w0 - self._travel_s, w1)):
                 out += self._early(i, voice, p0, p1, mics, t, ramp)
-            for ch, mic in enumerate(mics):
-                d0, d1 = np.linalg.norm(p0 - mic), np.linalg.norm(p1 - mic)
-                dist = d0 + (d1 - d0) * ramp  # people move little within a block
-                emitted = t - dist / SPEED_OF_SOUND_M_S
-                if self.world.repeat:
-                    emitted = np.fmod(emitted, self.world.duration_s)  # as scenario_time
-                gain = _gate(spec, emitted) / np.maximum(dist, MIN_DISTANCE_M)
-                if not gain.any():
-                    continue
-                out[:, ch] += gain * _lagrange4(voice, emitted * self.fs)
+            self._direct(spec, voice, p0, p1, mics, t, ramp, out)
         start = int(round(t0_s * self.fs)) % (1 << 62)
         if self.ambient_rms is not None and n > 0:
             out += self.ambient_rms * self._ambient_at(t0_s, n)
