@@ -36,6 +36,11 @@ def test_lagrange_read_is_bit_identical_in_and_outside_the_signal() -> None:
         padded = _padded(rng.standard_normal(5000)).astype(dtype)
         pos = np.concatenate([rng.uniform(-40.0, 5040.0, 3000), [-3.0, -1.5, 4999.5, 6000.0]])
         assert _lagrange4(padded, pos).tobytes() == _plain_lagrange4(padded, pos).tobytes()
+        # wholly inside (no tap clipped, read another way), to its first and last taps
+        pos = np.concatenate([rng.uniform(0.0, 5000.0, 2998), [0.0, 4999.999]])
+        assert _lagrange4(padded, pos).tobytes() == _plain_lagrange4(padded, pos).tobytes()
+        grid = pos.reshape(50, 60)  # the early reflections read (images, samples) at once
+        assert _lagrange4(padded, grid).tobytes() == _plain_lagrange4(padded, grid).tobytes()
 
 
 def test_gate_skipping_far_intervals_is_bit_identical() -> None:

@@ -64,34 +64,35 @@ def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     idx = base.astype(np.int64)  # taps at idx-1 .. idx+2 are padded indices idx+1 .. idx+4
     fm1, fm2, fp1 = f - 1.0, f - 2.0, f + 1.0
     tap = np.empty(pos.shape, dtype=padded.dtype)
-    # the weights' products in the order -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2,
-    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes;
-    # the halves as products by 0.5, which round exactly as the divisions by 2)
-    out = np.negative(f)
-    out *= fm1
+    if idx.size and idx.min() >= 0 and idx.max() <= padded.size - 5:
+        def read(k: int) -> np.ndarray:  # no tap is clipped: padded[k:] read at idx
+            return padded[k:].take(idx, mode="clip", out=tap)
+    else:
+        def read(k: int) -> np.ndarray:  # k = 1, 2, 3, 4 in turn
+            idx[...] += 1
+            return padded.take(idx, mode="clip", out=tap)
+    # the weights -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2, -(f+1) f (f-2) / 2,
+    # (f+1) f (f-1) / 6 with their products in that order, in place: the two negative ones
+    # made positive and subtracted (negation is exact: the same bits, fewer passes), the
+    # halves as products by 0.5 (exactly the divisions by 2), (f+1) f made once for two
+    neg = f * fm1
+    neg *= fm2
+    neg /= 6.0
+    neg *= read(1)
+    out = fp1 * fm1
     out *= fm2
-    out /= 6.0
-    idx += 1
-    out *= padded.take(idx, mode="clip", out=tap)
-    term = fp1 * fm1
-    term *= fm2
-    term *= 0.5  # exactly / 2 (a power of two), and three times faster
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
-    np.negative(fp1, out=term)
-    term *= f
-    term *= fm2
-    term *= 0.5
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
-    np.multiply(fp1, f, out=term)
-    term *= fm1
-    term /= 6.0
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
+    out *= 0.5
+    out *= read(2)
+    out -= neg  # + the first weight's tap
+    fp1 *= f  # (f+1) f, for the last two weights
+    np.multiply(fp1, fm2, out=neg)
+    neg *= 0.5
+    neg *= read(3)
+    out -= neg
+    fp1 *= fm1
+    fp1 /= 6.0
+    fp1 *= read(4)
+    out += fp1
     return out
 
 
