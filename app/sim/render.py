@@ -12,6 +12,7 @@ per frame).
 
 from __future__ import annotations
 
+import functools
 import zlib
 from collections.abc import Sequence
 
@@ -130,27 +131,36 @@ def _noisy_background(column: np.ndarray, noise: np.ndarray) -> np.ndarray:
     return cv2.add(img, noise, dst=img)
 
 
+_LIM = 1 << 20  # drawn coordinates and axes are clamped to this many pixels
+
+
 def _pt(u: float, v: float) -> tuple[int, int]:
-    lim = 1 << 20
-    return (int(round(max(-lim, min(lim, u)) * _ONE)), int(round(max(-lim, min(lim, v)) * _ONE)))
-
-
-def _ax(a: float, b: float) -> tuple[int, int]:
-    lim = 1 << 20
-    return (int(round(min(lim, max(a, 0.5)) * _ONE)), int(round(min(lim, max(b, 0.5)) * _ONE)))
+    """A point (u, v) in pixels as the drawing calls' fixed-point coordinates."""
+    return (int(round(max(-_LIM, min(_LIM, u)) * _ONE)),
+            int(round(max(-_LIM, min(_LIM, v)) * _ONE)))
 
 
 def _ellipse(img: np.ndarray, u: float, v: float, a: float, b: float, colour: tuple,
              angle: float = 0.0) -> None:
-    cv2.ellipse(img, _pt(u, v), _ax(a, b), angle, 0, 360, colour, -1, cv2.LINE_AA, _SHIFT)
+    """A filled, anti-aliased ellipse at (u, v) with half-axes a, b (at least half a pixel),
+    the fixed-point conversion written out (the frame's most frequent call)."""
+    cv2.ellipse(img, (int(round(max(-_LIM, min(_LIM, u)) * _ONE)),
+                      int(round(max(-_LIM, min(_LIM, v)) * _ONE))),
+                (int(round(min(_LIM, max(a, 0.5)) * _ONE)),
+                 int(round(min(_LIM, max(b, 0.5)) * _ONE))),
+                angle, 0, 360, colour, -1, cv2.LINE_AA, _SHIFT)
 
 
 def _rect(img: np.ndarray, u0: float, v0: float, u1: float, v1: float, colour: tuple) -> None:
-    pts = np.array([_pt(u0, v0), _pt(u1, v0), _pt(u1, v1), _pt(u0, v1)], dtype=np.int32)
+    """A filled, anti-aliased axis-aligned rectangle."""
+    p0, p1 = _pt(u0, v0), _pt(u1, v1)
+    pts = np.array([p0, (p1[0], p0[1]), p1, (p0[0], p1[1])], dtype=np.int32)
     cv2.fillConvexPoly(img, pts, colour, cv2.LINE_AA, _SHIFT)
 
 
-def _scaled(colour: Sequence[int], f: float) -> tuple[int, int, int]:
+@functools.lru_cache(maxsize=256)
+def _scaled(colour: tuple[int, ...], f: float) -> tuple[int, int, int]:
+    """``colour`` times ``f``, clipped to 0..255 (cached: the people's few colours)."""
     return tuple(int(max(0, min(255, c * f))) for c in colour)  # type: ignore[return-value]
 
 
