@@ -12,6 +12,7 @@ per frame).
 
 from __future__ import annotations
 
+import functools
 import zlib
 from collections.abc import Sequence
 
@@ -72,13 +73,29 @@ class _Noise:
 _NOISE = _Noise()
 
 
+_CENTRE_RAYS: dict[bytes, np.ndarray] = {}  # by camera model (its intrinsics' bytes)
+
+
+def _centre_rays(cam_model: CameraModel) -> np.ndarray:
+    """The unit rays (h, 3) through the image's centre column, in the camera's frame: the
+    same for every frame of a camera, so made once per camera model."""
+    key = b"".join((np.array([cam_model.width_px, cam_model.height_px]).tobytes(),
+                    cam_model.camera_matrix.tobytes(), cam_model.dist.tobytes()))
+    rays = _CENTRE_RAYS.get(key)
+    if rays is None:
+        h = cam_model.height_px
+        rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]),
+                                      np.arange(h, dtype=float))
+        rays.setflags(write=False)
+        _CENTRE_RAYS[key] = rays
+    return rays
+
+
 def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray:
     """The room's column (h, 3): a floor darkening with range and a wall lit from above, split
     where the camera's rays (through the image's centre column) meet the floor at the wall."""
     h = cam_model.height_px
-    rows = np.arange(h, dtype=float)
-    rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]), rows)
-    d = rays @ pose.rotation.T
+    d = _centre_rays(cam_model) @ pose.rotation.T
     height = max(float(pose.position_m[2]), 0.05)
     horiz = np.hypot(d[:, 0], d[:, 1])
     down = d[:, 2] < -1e-6
@@ -94,34 +111,56 @@ def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray
     return np.clip(colour, 0, 255).astype(np.uint8)
 
 
+def _spread(column: np.ndarray, width: int) -> np.ndarray:
+    """The column (h, 3) repeated across ``width`` columns (h, width, 3): the filled part
+    copied onto the rest, doubling each time (a few block copies; half the time of
+    OpenCV's nearest-neighbour resize, which is five times faster than numpy's repeat)."""
+    img = np.empty((column.shape[0], width, column.shape[1]), dtype=column.dtype)
+    img[:, 0] = column
+    done = 1
+    while done < width:
+        step = min(done, width - done)
+        img[:, done:done + step] = img[:, :step]
+        done += step
+    return img
+
+
 def _noisy_background(column: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """The background's column spread across the rows (by OpenCV: nearest neighbour copies
-    exactly, 5x faster than numpy's copy of a broadcast view), plus the noise."""
-    img = cv2.resize(column[:, None, :], noise.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+    """The background's column spread across the rows, plus the noise."""
+    img = _spread(column, noise.shape[1])
     return cv2.add(img, noise, dst=img)
 
 
+_LIM = 1 << 20  # drawn coordinates and axes are clamped to this many pixels
+
+
 def _pt(u: float, v: float) -> tuple[int, int]:
-    lim = 1 << 20
-    return (int(round(max(-lim, min(lim, u)) * _ONE)), int(round(max(-lim, min(lim, v)) * _ONE)))
-
-
-def _ax(a: float, b: float) -> tuple[int, int]:
-    lim = 1 << 20
-    return (int(round(min(lim, max(a, 0.5)) * _ONE)), int(round(min(lim, max(b, 0.5)) * _ONE)))
+    """A point (u, v) in pixels as the drawing calls' fixed-point coordinates."""
+    return (int(round(max(-_LIM, min(_LIM, u)) * _ONE)),
+            int(round(max(-_LIM, min(_LIM, v)) * _ONE)))
 
 
 def _ellipse(img: np.ndarray, u: float, v: float, a: float, b: float, colour: tuple,
              angle: float = 0.0) -> None:
-    cv2.ellipse(img, _pt(u, v), _ax(a, b), angle, 0, 360, colour, -1, cv2.LINE_AA, _SHIFT)
+    """A filled, anti-aliased ellipse at (u, v) with half-axes a, b (at least half a pixel),
+    the fixed-point conversion written out (the frame's most frequent call)."""
+    cv2.ellipse(img, (int(round(max(-_LIM, min(_LIM, u)) * _ONE)),
+                      int(round(max(-_LIM, min(_LIM, v)) * _ONE))),
+                (int(round(min(_LIM, max(a, 0.5)) * _ONE)),
+                 int(round(min(_LIM, max(b, 0.5)) * _ONE))),
+                angle, 0, 360, colour, -1, cv2.LINE_AA, _SHIFT)
 
 
 def _rect(img: np.ndarray, u0: float, v0: float, u1: float, v1: float, colour: tuple) -> None:
-    pts = np.array([_pt(u0, v0), _pt(u1, v0), _pt(u1, v1), _pt(u0, v1)], dtype=np.int32)
+    """A filled, anti-aliased axis-aligned rectangle."""
+    p0, p1 = _pt(u0, v0), _pt(u1, v1)
+    pts = np.array([p0, (p1[0], p0[1]), p1, (p0[0], p1[1])], dtype=np.int32)
     cv2.fillConvexPoly(img, pts, colour, cv2.LINE_AA, _SHIFT)
 
 
-def _scaled(colour: Sequence[int], f: float) -> tuple[int, int, int]:
+@functools.lru_cache(maxsize=256)
+def _scaled(colour: tuple[int, ...], f: float) -> tuple[int, int, int]:
+    """``colour`` times ``f``, clipped to 0..255 (cached: the people's few colours)."""
     return tuple(int(max(0, min(255, c * f))) for c in colour)  # type: ignore[return-value]
 
 

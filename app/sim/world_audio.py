@@ -64,33 +64,35 @@ def _lagrange4(padded: np.ndarray, pos: np.ndarray) -> np.ndarray:
     idx = base.astype(np.int64)  # taps at idx-1 .. idx+2 are padded indices idx+1 .. idx+4
     fm1, fm2, fp1 = f - 1.0, f - 2.0, f + 1.0
     tap = np.empty(pos.shape, dtype=padded.dtype)
-    # the weights' products in the order -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2,
-    # -(f+1) f (f-2) / 2, (f+1) f (f-1) / 6, in place (the same rounding, fewer passes)
-    out = np.negative(f)
-    out *= fm1
+    if idx.size and idx.min() >= 0 and idx.max() <= padded.size - 5:
+        def read(k: int) -> np.ndarray:  # no tap is clipped: padded[k:] read at idx
+            return padded[k:].take(idx, mode="clip", out=tap)
+    else:
+        def read(k: int) -> np.ndarray:  # k = 1, 2, 3, 4 in turn
+            idx[...] += 1
+            return padded.take(idx, mode="clip", out=tap)
+    # the weights -f (f-1) (f-2) / 6, (f+1) (f-1) (f-2) / 2, -(f+1) f (f-2) / 2,
+    # (f+1) f (f-1) / 6 with their products in that order, in place: the two negative ones
+    # made positive and subtracted (negation is exact: the same bits, fewer passes), the
+    # halves as products by 0.5 (exactly the divisions by 2), (f+1) f made once for two
+    neg = f * fm1
+    neg *= fm2
+    neg /= 6.0
+    neg *= read(1)
+    out = fp1 * fm1
     out *= fm2
-    out /= 6.0
-    idx += 1
-    out *= padded.take(idx, mode="clip", out=tap)
-    term = fp1 * fm1
-    term *= fm2
-    term /= 2.0
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
-    np.negative(fp1, out=term)
-    term *= f
-    term *= fm2
-    term /= 2.0
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
-    np.multiply(fp1, f, out=term)
-    term *= fm1
-    term /= 6.0
-    idx += 1
-    term *= padded.take(idx, mode="clip", out=tap)
-    out += term
+    out *= 0.5
+    out *= read(2)
+    out -= neg  # + the first weight's tap
+    fp1 *= f  # (f+1) f, for the last two weights
+    np.multiply(fp1, fm2, out=neg)
+    neg *= 0.5
+    neg *= read(3)
+    out -= neg
+    fp1 *= fm1
+    fp1 /= 6.0
+    fp1 *= read(4)
+    out += fp1
     return out
 
 
@@ -169,6 +171,8 @@ class WorldAudio:
         self._padded_voices: dict[int, np.ndarray] = {}  # as _lagrange4 reads them
         self._late: dict[int, np.ndarray] = {}
         self._knots: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+        self._wall: np.ndarray | None = None  # the images' wall gains (K, 1), made once
+        self._spans: dict[int, tuple[float, float]] = {}  # first start, last end of speech
         self._ambient: dict[int, np.ndarray] = {}
         self._ambient_window = np.sin(np.pi * np.arange(_AMBIENT_CHUNK) / _AMBIENT_CHUNK)
 
@@ -235,37 +239,72 @@ class WorldAudio:
                ramp: np.ndarray) -> np.ndarray:
         """The wall reflections (n, 2) of a person moving from ``p0`` to ``p1`` over the block:
         every image read from the voice at its own (linearly ramped) delay, as the direct
-        path, with gain beta ** reflections / distance; all images and both microphones at
-        once."""
+        path, with gain beta ** reflections / distance; all images at once, one microphone
+        after the other (its arrays then stay in the core's cache: a third faster)."""
         im0, reflections = ra.image_positions(p0, self.lo_m, self.hi_m, self.order)
         im1, _ = ra.image_positions(p1, self.lo_m, self.hi_m, self.order)
         m = np.stack(mics)[:, None, :]  # (2, 1, 3)
         d0 = np.linalg.norm(im0[None] - m, axis=2)[..., None]  # (2, K, 1)
         d1 = np.linalg.norm(im1[None] - m, axis=2)[..., None]
-        dist = d0 + (d1 - d0) * ramp  # (2, K, n)
-        emitted = t - dist / SPEED_OF_SOUND_M_S
-        if self.world.repeat:
-            emitted = np.fmod(emitted, self.world.duration_s)
-        wall = (self.beta ** reflections)[None, :, None]
+        if self._wall is None:
+            self._wall = (self.beta ** reflections)[:, None]  # (K, 1)
+        wall = self._wall
         spec = self.world.spec.people[index]
         if index not in self._knots:
             self._knots[index] = _gate_knots(spec)
         knots = self._knots[index]
-        gain = (wall / np.maximum(dist, MIN_DISTANCE_M)).ravel()
-        if knots is None or not _on_plateau(knots, float(emitted.min()),
-                                            float(emitted.max())):
-            gate = (_gate(spec, emitted.ravel()) if knots is None
-                    else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0, right=0.0))
-            gain = gate * gain
-            live = gain != 0.0
-        else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
-            live = None
-        if live is None or live.all():  # inside an utterance: every image speaks
-            heard = gain * _lagrange4(voice, emitted.ravel() * self.fs)
-        else:  # near its edges: read only the images that do
-            heard = np.zeros(gain.size)
-            heard[live] = gain[live] * _lagrange4(voice, emitted.ravel()[live] * self.fs)
-        return heard.reshape(dist.shape).sum(axis=1).T
+        out = np.empty((t.size, 2))
+        for ch in range(2):
+            # the same operations on the same numbers as for both microphones at once
+            dist = d1[ch] - d0[ch]
+            dist = dist * ramp  # (K, n)
+            dist += d0[ch]
+            emitted = np.divide(dist, SPEED_OF_SOUND_M_S)
+            np.subtract(t, emitted, out=emitted)
+            if self.world.repeat:
+                np.fmod(emitted, self.world.duration_s, out=emitted)
+            gain = np.maximum(dist, MIN_DISTANCE_M)
+            np.divide(wall, gain, out=gain)
+            pos = np.multiply(emitted, self.fs, out=dist)  # the distances are no longer needed
+            if knots is None or not _on_plateau(knots, float(emitted.min()),
+                                                float(emitted.max())):
+                gate = (_gate(spec, emitted.ravel()) if knots is None
+                        else np.interp(emitted.ravel(), knots[0], knots[1], left=0.0,
+                                       right=0.0))
+                gain = gate.reshape(gain.shape) * gain
+                live = gain != 0.0
+            else:  # wholly within an utterance's full voice: the gate is 1, every image speaks
+                live = None
+            if live is None or live.all():  # inside an utterance: every image speaks
+                heard = _lagrange4(voice, pos)
+                heard *= gain
+            else:  # near its edges: read only the images that do
+                heard = np.zeros(gain.shape)
+                heard[live] = gain[live] * _lagrange4(voice, pos[live])
+            out[:, ch] = heard.sum(axis=0)
+        return out
+
+    def _direct(self, spec: PersonSpec, voice: np.ndarray, p0: np.ndarray, p1: np.ndarray,
+                mics: tuple[np.ndarray, np.ndarray], t: np.ndarray, ramp: np.ndarray,
+                out: np.ndarray) -> None:
+        """Add to ``out`` (n, 2) the direct sound of a person moving from ``p0`` to ``p1``:
+        the voice read at the ramped delay, gated, over the distance; both microphones in
+        one read (the same numbers as one after the other), a silent one left out."""
+        d0 = np.array([[np.linalg.norm(p0 - mic)] for mic in mics])  # (2, 1)
+        d1 = np.array([[np.linalg.norm(p1 - mic)] for mic in mics])
+        dist = d0 + (d1 - d0) * ramp  # (2, n): people move little within a block
+        emitted = t - dist / SPEED_OF_SOUND_M_S
+        if self.world.repeat:
+            emitted = np.fmod(emitted, self.world.duration_s)  # as scenario_time
+        gain = _gate(spec, emitted.ravel()).reshape(dist.shape)
+        gain /= np.maximum(dist, MIN_DISTANCE_M)
+        speaks = gain.any(axis=1)
+        if not speaks.any():
+            return
+        heard = _lagrange4(voice, emitted * self.fs)
+        for ch in range(2):
+            if speaks[ch]:
+                out[:, ch] += gain[ch] * heard[ch]
 
     def _late_at(self, index: int, t0_s: float, n: int) -> np.ndarray:
         """Person ``index``'s late reverberation (n, 2) over the block from ``t0_s``."""
@@ -278,9 +317,11 @@ class WorldAudio:
             out += late[scenario]
             ringing = (idx >= period) & (scenario + period < late.shape[0])  # the last period
             out[ringing] += late[scenario[ringing] + period]
-        else:
-            ok = (idx >= 0) & (idx < late.shape[0])
-            out[ok] = late[idx[ok]]
+        else:  # the block's samples within the field, a slice of both
+            first = int(idx[0])
+            lo, hi = max(first, 0), min(first + n, late.shape[0])
+            if lo < hi:
+                out[lo - first:hi - first] = late[lo:hi]
         return out
 
     def _ambient_chunk(self, k: int) -> np.ndarray:
@@ -298,11 +339,12 @@ class WorldAudio:
     def _ambient_at(self, t0_s: float, n: int) -> np.ndarray:
         """The room's diffuse noise (n, 2), unit RMS, over the block from ``t0_s``."""
         hop = _AMBIENT_CHUNK // 2
-        idx = int(round(t0_s * self.fs)) + np.arange(n)
+        first = int(round(t0_s * self.fs))
         out = np.zeros((n, 2))
-        for k in range(int(idx[0] // hop) - 1, int(idx[-1] // hop) + 1):
-            sel = (idx >= k * hop) & (idx < k * hop + _AMBIENT_CHUNK)
-            out[sel] += self._ambient_chunk(k)[idx[sel] - k * hop]
+        for k in range(first // hop - 1, (first + n - 1) // hop + 1):
+            # the block's samples within chunk k: a slice of both
+            lo, hi = max(first, k * hop), min(first + n, k * hop + _AMBIENT_CHUNK)
+            out[lo - first:hi - first] += self._ambient_chunk(k)[lo - k * hop:hi - k * hop]
         return out
 
     def block(self, t0_s: float, n: int,
@@ -326,7 +368,10 @@ class WorldAudio:
                 continue
             if self.beta > 0 and n > 0:
                 out += self._late_at(i, t0_s, n)
-            first, last = min(s for s, _ in spec.speaking), max(e for _, e in spec.speaking)
+            if i not in self._spans:
+                self._spans[i] = (min(s for s, _ in spec.speaking),
+                                  max(e for _, e in spec.speaking))
+            first, last = self._spans[i]
             if not near_wrap and (w1 < first or w0 > last + self._travel_s):
                 continue
             p0 = np.asarray(self.world.position_at(i, t0_s))
@@ -335,16 +380,7 @@ class WorldAudio:
             voice = self._padded_voices[i]
             if self.beta > 0 and (near_wrap or _speaks_within(spec, w0 - self._travel_s, w1)):
                 out += self._early(i, voice, p0, p1, mics, t, ramp)
-            for ch, mic in enumerate(mics):
-                d0, d1 = np.linalg.norm(p0 - mic), np.linalg.norm(p1 - mic)
-                dist = d0 + (d1 - d0) * ramp  # people move little within a block
-                emitted = t - dist / SPEED_OF_SOUND_M_S
-                if self.world.repeat:
-                    emitted = np.fmod(emitted, self.world.duration_s)  # as scenario_time
-                gain = _gate(spec, emitted) / np.maximum(dist, MIN_DISTANCE_M)
-                if not gain.any():
-                    continue
-                out[:, ch] += gain * _lagrange4(voice, emitted * self.fs)
+            self._direct(spec, voice, p0, p1, mics, t, ramp, out)
         start = int(round(t0_s * self.fs)) % (1 << 62)
         if self.ambient_rms is not None and n > 0:
             out += self.ambient_rms * self._ambient_at(t0_s, n)
