@@ -20,6 +20,7 @@ import numpy as np
 
 STRIDES = (8, 16, 32)
 DIVISOR = 32  # the network halves the image five times
+BLOB_BUFFERS = 8  # input buffers a session keeps, one per padded size
 
 
 # field numbers of onnx.proto3 on the path to the graph's declared shapes
@@ -126,11 +127,23 @@ def padded(size_px: int) -> int:
     return ((size_px - 1) // DIVISOR + 1) * DIVISOR
 
 
-def blob(image: np.ndarray) -> np.ndarray:
-    """The BGR image as the network's input: float NCHW, zero-padded bottom and right."""
+def blob(image: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The BGR image as the network's input: float NCHW, zero-padded bottom and right; in
+    ``out`` (float32, of the padded shape, any content) if given, which saves a fresh array
+    of a few MiB, and its page faults, per frame."""
     h, w = image.shape[:2]
-    out = np.zeros((1, 3, padded(h), padded(w)), np.float32)
-    out[0, :, :h, :w] = np.moveaxis(image, 2, 0)
+    shape = (1, 3, padded(h), padded(w))
+    if out is None:
+        out = np.zeros(shape, np.float32)
+    else:
+        if out.shape != shape or out.dtype != np.float32:
+            raise ValueError(f"blob buffer {out.shape} {out.dtype}, not {shape} float32")
+        out[0, :, h:, :] = 0.0  # the padding, whatever an image of another size left there
+        out[0, :, :h, w:] = 0.0
+    # the pixels' channels apart (OpenCV's transpose of the (pixel, channel) matrix is twice
+    # as fast as numpy's strided copy), then into the planes as float
+    planes = cv2.transpose(np.ascontiguousarray(image).reshape(h * w, 3))
+    out[0, :, :h, :w] = planes.reshape(3, h, w)
     return out
 
 
@@ -201,11 +214,20 @@ class YuNetSession:
         self.score_threshold = score_threshold
         self.nms_threshold = nms_threshold
         self.top_k = top_k
+        # input buffers by padded size, most recently used last: a region's crop varies
+        # in size, but in steps of DIVISOR px, so a few sizes recur
+        self._blobs: dict[tuple[int, int], np.ndarray] = {}
 
     def detect(self, image: np.ndarray) -> np.ndarray:
         """Rows of (x, y, w, h, 5 landmarks as x, y, score) in the pixels of ``image``, as
         FaceDetectorYN gives."""
-        x = blob(image)
+        h, w = image.shape[:2]
+        key = (padded(h), padded(w))
+        buffer = self._blobs.pop(key, None)
+        if buffer is None and len(self._blobs) >= BLOB_BUFFERS:
+            del self._blobs[next(iter(self._blobs))]  # the least recently used size
+        x = blob(image, buffer)
+        self._blobs[key] = x  # onnxruntime reads the input only while it runs
         values = self._session.run(self._names, {self._input: x})
         boxes, scores, marks = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
                                       self.score_threshold)

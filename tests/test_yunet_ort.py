@@ -13,7 +13,7 @@ import pytest
 from app.bench.detect import _photo, placed_face
 from config import RobotConfig
 from perception.faces import DetectorError, YuNetDetector, default_yunet_model, make_detector
-from perception.yunet_ort import blob, decode, dynamic_model_bytes, padded
+from perception.yunet_ort import YuNetSession, blob, decode, dynamic_model_bytes, padded
 
 pytest.importorskip("skimage")
 
@@ -63,6 +63,44 @@ def test_input_is_padded_to_the_networks_divisor() -> None:
     x = blob(image)
     assert x.shape == (1, 3, 512, 640) and x.dtype == np.float32
     assert x[0, :, :485, :638].min() == 7 and x[0, :, 485:, :].max() == 0
+
+
+def _blob_formula(image: np.ndarray) -> np.ndarray:
+    """The network's input by its definition: zeros, the image's channels as planes."""
+    h, w = image.shape[:2]
+    out = np.zeros((1, 3, padded(h), padded(w)), np.float32)
+    out[0, :, :h, :w] = np.moveaxis(image, 2, 0)
+    return out
+
+
+def test_blob_in_a_reused_buffer_is_the_formulas_after_any_size() -> None:
+    rng = np.random.default_rng(3)
+    buffers: dict[tuple[int, int], np.ndarray] = {}
+    # the same padded size (512 x 640) after a bigger image, a smaller one, a crop (not
+    # contiguous); then one without padding, and a 1-pixel image
+    for h, w in [(485, 638), (512, 640), (481, 609), (490, 620), (64, 96), (1, 1), (33, 31)]:
+        image = rng.integers(0, 256, (h, w, 3), np.uint8)
+        if (h, w) == (490, 620):
+            image = rng.integers(0, 256, (500, 700, 3), np.uint8)[5:495, 40:660]
+        expected = _blob_formula(image)
+        key = expected.shape[2:]
+        buffer = buffers.setdefault(key, np.full(expected.shape, np.nan, np.float32))
+        got = blob(image, buffer)
+        assert got is buffer and np.array_equal(got, expected)
+        assert np.array_equal(blob(image), expected)
+    with pytest.raises(ValueError):
+        blob(np.zeros((40, 40, 3), np.uint8), np.zeros((1, 3, 32, 32), np.float32))
+
+
+def test_a_session_gives_the_same_rows_for_a_size_seen_again(cfg: RobotConfig) -> None:
+    session = YuNetSession(default_yunet_model(), 0.7, 0.3, 50)
+    face, _ = placed_face("astronaut", 90, 380, 582, np.random.default_rng(5), _photo("rocket"))
+    first = session.detect(face)
+    h, w = face.shape[:2]
+    assert padded(h - 3) == padded(h) and padded(w - 3) == padded(w)
+    session.detect(np.full((h - 3, w - 3, 3), 200, np.uint8))  # the same padded size
+    session.detect(face[:100, :100])
+    assert np.array_equal(session.detect(face), first) and len(first) == 1
 
 
 def test_decode_places_an_anchor_box_in_input_pixels() -> None:
