@@ -153,26 +153,35 @@ def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
     left eye, nose tip, right and left mouth corner, in input pixels) of the anchors over the
     threshold."""
     boxes, scores, marks = [], [], []
+    # a score sqrt(p) >= t needs p >= t^2 but for rounding, and clipping only lowers a
+    # positive product, so every face's anchor has its raw cls * obj over 0.99 t^2: its
+    # exact score is then taken of these few anchors alone
+    bound = 0.99 * score_threshold * score_threshold if score_threshold > 0.0 else None
     for stride in STRIDES:
         cols, rows = pad_w // stride, pad_h // stride
-        cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        cls = outputs[f"cls_{stride}"].reshape(-1)
         assert rows * cols == cls.size, "YuNet output does not match the input size"
-        obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
-        score = np.sqrt(cls * obj)
-        keep = np.flatnonzero(score >= score_threshold)
+        obj = outputs[f"obj_{stride}"].reshape(-1)
+        if bound is None:
+            cand = np.arange(cls.size)
+        else:
+            cand = np.flatnonzero(cls * obj >= bound)
+            if cand.size == 0:
+                continue
+        score = np.sqrt(np.clip(cls[cand], 0.0, 1.0) * np.clip(obj[cand], 0.0, 1.0))
+        hit = score >= score_threshold
+        keep = cand[hit]
         if keep.size == 0:
             continue
-        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
         r, c = np.divmod(keep, cols)
-        cx = (c + bbox[:, 0]) * stride
-        cy = (r + bbox[:, 1]) * stride
-        w = np.exp(bbox[:, 2]) * stride
-        h = np.exp(bbox[:, 3]) * stride
-        boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
-        scores.append(score[keep])
+        cell = np.stack([c, r], axis=1)  # (column, row) of each anchor
+        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
+        centre = (cell + bbox[:, :2]) * stride
+        size = np.exp(bbox[:, 2:]) * stride
+        boxes.append(np.concatenate([centre - size / 2.0, size], axis=1))
+        scores.append(score[hit])
         kps = outputs[f"kps_{stride}"].reshape(-1, 10)[keep]
-        offset = np.tile(np.stack([c, r], axis=1), 5)  # (column, row) under each x, y pair
-        marks.append((kps + offset) * stride)
+        marks.append((kps + np.tile(cell, 5)) * stride)  # (column, row) under each x, y
     if not boxes:
         return (np.zeros((0, 4), np.float32), np.zeros(0, np.float32),
                 np.zeros((0, 10), np.float32))

@@ -103,6 +103,52 @@ def test_a_session_gives_the_same_rows_for_a_size_seen_again(cfg: RobotConfig) -
     assert np.array_equal(session.detect(face), first) and len(first) == 1
 
 
+def _decode_formula(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
+                    threshold: float) -> list[np.ndarray]:
+    """``decode`` by its definition: every anchor's score, then those over the threshold."""
+    boxes, scores, marks = [], [], []
+    for stride in (8, 16, 32):
+        cols = pad_w // stride
+        cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
+        score = np.sqrt(cls * obj)
+        keep = np.flatnonzero(score >= threshold)
+        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
+        r, c = np.divmod(keep, cols)
+        cx, cy = (c + bbox[:, 0]) * stride, (r + bbox[:, 1]) * stride
+        w, h = np.exp(bbox[:, 2]) * stride, np.exp(bbox[:, 3]) * stride
+        boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
+        scores.append(score[keep])
+        kps = outputs[f"kps_{stride}"].reshape(-1, 10)[keep]
+        marks.append((kps + np.tile(np.stack([c, r], axis=1), 5)) * stride)
+    return [np.concatenate(x).astype(np.float32) for x in (boxes, scores, marks)]
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.3, 0.7, 0.9])
+def test_decode_keeps_the_anchors_and_values_of_its_definition(threshold: float) -> None:
+    rng = np.random.default_rng(8)
+    pad_w, pad_h = 128, 96
+    outputs = {}
+    for stride in (8, 16, 32):
+        n = (pad_w // stride) * (pad_h // stride)
+        # scores around every threshold, a few outside 0..1 and NaN, as a network may give
+        cls = rng.uniform(-0.2, 1.3, n).astype(np.float32)
+        obj = rng.uniform(0.3, 1.1, n).astype(np.float32)
+        cls[:3], obj[3:6] = np.nan, -0.5
+        near = np.float32(threshold) ** 2  # products right at the threshold's square
+        cls[6:9] = np.nextafter(near, 0.0), near, np.nextafter(near, 1.0)
+        obj[6:9] = 1.0
+        outputs[f"cls_{stride}"] = cls.reshape(1, n, 1)
+        outputs[f"obj_{stride}"] = obj.reshape(1, n, 1)
+        outputs[f"bbox_{stride}"] = rng.normal(0.0, 1.0, (1, n, 4)).astype(np.float32)
+        outputs[f"kps_{stride}"] = rng.normal(0.0, 2.0, (1, n, 10)).astype(np.float32)
+    got = decode(outputs, pad_w, pad_h, threshold)
+    want = _decode_formula(outputs, pad_w, pad_h, threshold)
+    assert len(want[1]) > 5
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype and g.shape == w.shape and g.tobytes() == w.tobytes()
+
+
 def test_decode_places_an_anchor_box_in_input_pixels() -> None:
     pad_w, pad_h = 64, 32
     outputs = {}
