@@ -43,6 +43,9 @@ MIN_RESPONSE = 0.1  # phase correlation weaker than this is not trusted
 MAX_SHIFT_PX = 4.0  # nor a shift (patch px) larger than this
 PATCH_SCALE = 0.5  # patch pixels per template unit: the mouth patch is 26 x 14 px
 EPS = 1e-6
+# the template's own centroid and its landmarks about it, which every alignment fits to
+_TEMPLATE_MEAN = TEMPLATE.mean(axis=0)
+_TEMPLATE_C = (TEMPLATE - _TEMPLATE_MEAN) @ np.array([1.0, 1j])  # x + iy
 
 
 @dataclass(frozen=True)
@@ -65,30 +68,45 @@ def template_transform(landmarks_px: tuple[Point, ...] | np.ndarray) -> np.ndarr
     """The 2x3 similarity (rotation, uniform scale, shift) that maps image pixels to template
     units, fitted in least squares to the five landmarks (Umeyama's closed form)."""
     src = np.asarray(landmarks_px, dtype=np.float64).reshape(5, 2)
-    ms, mt = src.mean(axis=0), TEMPLATE.mean(axis=0)
-    a, b = src - ms, TEMPLATE - mt
+    ms, mt = _mean_rows(src), _TEMPLATE_MEAN
+    a = src - ms
     # complex form: b = z * a with z = s * exp(i theta) minimising |b - z a|^2
     ac = a[:, 0] + 1j * a[:, 1]
-    bc = b[:, 0] + 1j * b[:, 1]
-    z = complex(np.vdot(ac, bc) / max(float(np.vdot(ac, ac).real), EPS))
+    z = complex(np.vdot(ac, _TEMPLATE_C) / max(float(np.vdot(ac, ac).real), EPS))
     rot = np.array([[z.real, -z.imag], [z.imag, z.real]])
-    return np.hstack([rot, (mt - rot @ ms)[:, None]])
+    out = np.empty((2, 3))
+    out[:, :2] = rot
+    out[:, 2] = mt - rot @ ms
+    return out
 
 
-def _region(image: np.ndarray, to_template: np.ndarray, box: tuple[float, float, float, float]
+def _mean_rows(points: np.ndarray) -> np.ndarray:
+    """``points.mean(axis=0)`` to the bit (numpy's sum, then the division), without the
+    wrapper's checks, which cost more than the sum of five points."""
+    return np.add.reduce(points, axis=0) / points.shape[0]
+
+
+def _zero_mean(patch: np.ndarray) -> np.ndarray:
+    """``patch`` (uint8) as float32 less its mean, ``p - p.mean()`` to the bit: numpy's
+    float32 sum divided in float64 as ``ndarray.mean`` does, subtracted in place."""
+    p = patch.astype(np.float32)
+    p -= np.float32(float(np.add.reduce(p, axis=None)) / p.size)
+    return p
+
+
+def _region(image: np.ndarray, to_patch: np.ndarray, box: tuple[float, float, float, float]
             ) -> np.ndarray:
     """The template region ``box`` of ``image`` as a float grayscale patch at PATCH_SCALE,
-    zero mean."""
+    zero mean; ``to_patch``: the image's transform to template units times PATCH_SCALE."""
     x0, y0, x1, y1 = box
-    out = np.diag([PATCH_SCALE, PATCH_SCALE]) @ to_template
+    out = to_patch.copy()
     out[:, 2] -= (x0 * PATCH_SCALE, y0 * PATCH_SCALE)
     size = (round((x1 - x0) * PATCH_SCALE), round((y1 - y0) * PATCH_SCALE))
     patch = cv2.warpAffine(image, out, size, flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_REPLICATE)
     if patch.ndim == 3:
         patch = cv2.cvtColor(patch, cv2.COLOR_BGR2GRAY)
-    p = patch.astype(np.float32)
-    return p - p.mean()
+    return _zero_mean(patch)
 
 
 @dataclass(frozen=True)
@@ -139,9 +157,10 @@ def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarr
 
 def cut_patches(view: np.ndarray, to_template: np.ndarray) -> FacePatches:
     """The face's patches from ``view`` by ``to_template`` (see ``face_view``)."""
-    upper = _region(view, to_template, UPPER_BOX)
-    mouth = _region(view, to_template, MOUTH_BOX)
-    still = _region(view, to_template, STILL_BOX)
+    to_patch = PATCH_SCALE * to_template  # exact: a power of two
+    upper = _region(view, to_patch, UPPER_BOX)
+    mouth = _region(view, to_patch, MOUTH_BOX)
+    still = _region(view, to_patch, STILL_BOX)
     contrast = max(math.sqrt((float(np.sum(mouth**2)) + float(np.sum(still**2)))
                              / (mouth.size + still.size)), 1.0)
     return FacePatches(upper, mouth / contrast, still / contrast)
@@ -188,7 +207,8 @@ def patch_change(a: np.ndarray, b: np.ndarray, reach_px: int = 1) -> float:
     core = b[r:h - r, r:w - r]
     # every shift's differences at once (a third of the time of one by one); each row's sum
     # in the order np.mean sums a shift's, so the result is the same to the bit
-    diffs = np.abs(sliding_window_view(a, core.shape) - core)
+    diffs = sliding_window_view(a, core.shape) - core
+    np.abs(diffs, out=diffs)
     sums = np.add.reduce(diffs.reshape((2 * r + 1) ** 2, -1), axis=1)
     return float(sums.min() / core.size)
 
@@ -199,8 +219,9 @@ def activity_score(mouth_changes: list[float], still_changes: list[float],
     empty."""
     if not mouth_changes:
         return None
-    m = float(np.mean(mouth_changes))
-    s = float(np.mean(still_changes))
+    # np.mean to the bit: numpy's sum, divided as a float
+    m = float(np.add.reduce(np.array(mouth_changes))) / len(mouth_changes)
+    s = float(np.add.reduce(np.array(still_changes))) / len(still_changes)
     return m / (m + gain * s + EPS)
 
 

@@ -25,6 +25,7 @@ from perception.joint_history import JointHistory
 from perception.mouth_activity import (
     TEMPLATE,
     MouthTracker,
+    activity_score,
     moved_box,
     pair_faces,
     register,
@@ -232,3 +233,38 @@ def test_patch_change_is_the_best_shift_mean_difference_to_the_bit() -> None:
         one_by_one = min(float(np.mean(np.abs(a[r + dy:h - r + dy, r + dx:w - r + dx] - core)))
                          for dy in range(-r, r + 1) for dx in range(-r, r + 1))
         assert patch_change(a, b, r) == one_by_one
+
+
+def test_the_shortcut_means_are_numpys_to_the_bit() -> None:
+    """The patches' zero mean, the landmarks' centroid and the score's window means, summed
+    and divided without numpy's mean wrapper, give numpy's mean's floats exactly."""
+    from perception.mouth_activity import _mean_rows, _zero_mean
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        h, w = (int(v) for v in rng.integers(1, 60, 2))
+        patch = rng.integers(0, 256, (h, w), np.uint8)
+        p = patch.astype(np.float32)
+        assert _zero_mean(patch).tobytes() == (p - p.mean()).tobytes()
+        points = rng.normal(300.0, 80.0, (5, 2))
+        assert _mean_rows(points).tobytes() == points.mean(axis=0).tobytes()
+        n = int(rng.integers(1, 12))
+        mouth, still = rng.uniform(0, 0.5, n).tolist(), rng.uniform(0, 0.5, n).tolist()
+        m, s = float(np.mean(mouth)), float(np.mean(still))
+        assert activity_score(mouth, still, 2.0) == m / (m + 2.0 * s + 1e-6)
+
+
+def test_template_transform_is_its_umeyama_formula_to_the_bit() -> None:
+    rng = np.random.default_rng(12)
+    mt = TEMPLATE.mean(axis=0)
+    b = TEMPLATE - mt
+    for _ in range(200):
+        src = TEMPLATE * rng.uniform(0.5, 4.0) + rng.normal(0, 2.0, (5, 2)) + rng.uniform(
+            0, 600, 2)
+        ms = src.mean(axis=0)
+        a = src - ms
+        ac, bc = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
+        z = complex(np.vdot(ac, bc) / max(float(np.vdot(ac, ac).real), 1e-6))
+        rot = np.array([[z.real, -z.imag], [z.imag, z.real]])
+        want = np.hstack([rot, (mt - rot @ ms)[:, None]])
+        assert template_transform(src).tobytes() == want.tobytes()
