@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 from perception.faces import Detection, Point
 
@@ -129,7 +129,10 @@ def steady_transform(current: np.ndarray, previous: np.ndarray, centroid_px: np.
     landmarks, and a jitter of a degree misplaces the mouth as much as speech moves it."""
     linear = previous[:, :2] + alpha * (current[:, :2] - previous[:, :2])
     target = current[:, :2] @ centroid_px + current[:, 2]
-    return np.hstack([linear, (target - linear @ centroid_px)[:, None]])
+    out = np.empty((2, 3))
+    out[:, :2] = linear
+    out[:, 2] = target - linear @ centroid_px
+    return out
 
 
 def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarray
@@ -161,7 +164,8 @@ def cut_patches(view: np.ndarray, to_template: np.ndarray) -> FacePatches:
     upper = _region(view, to_patch, UPPER_BOX)
     mouth = _region(view, to_patch, MOUTH_BOX)
     still = _region(view, to_patch, STILL_BOX)
-    contrast = max(math.sqrt((float(np.sum(mouth**2)) + float(np.sum(still**2)))
+    contrast = max(math.sqrt((float(np.add.reduce(mouth * mouth, axis=None))
+                              + float(np.add.reduce(still * still, axis=None)))
                              / (mouth.size + still.size)), 1.0)
     return FacePatches(upper, mouth / contrast, still / contrast)
 
@@ -207,7 +211,10 @@ def patch_change(a: np.ndarray, b: np.ndarray, reach_px: int = 1) -> float:
     core = b[r:h - r, r:w - r]
     # every shift's differences at once (a third of the time of one by one); each row's sum
     # in the order np.mean sums a shift's, so the result is the same to the bit
-    diffs = sliding_window_view(a, core.shape) - core
+    # (the windows as sliding_window_view gives them, without its checks and wrapping)
+    n = 2 * r + 1
+    windows = as_strided(a, (n, n) + core.shape, a.strides * 2, writeable=False)
+    diffs = windows - core
     np.abs(diffs, out=diffs)
     sums = np.add.reduce(diffs.reshape((2 * r + 1) ** 2, -1), axis=1)
     return float(sums.min() / core.size)
@@ -321,7 +328,7 @@ class MouthTracker:
         pts = np.asarray(det.landmarks_px, dtype=np.float64)
         to_template = template_transform(pts)
         if old is not None and old.to_template is not None:
-            to_template = steady_transform(to_template, old.to_template, pts.mean(axis=0),
+            to_template = steady_transform(to_template, old.to_template, _mean_rows(pts),
                                            self.settings.steady)
         view = face_view(image, pts, to_template)
         if view is None:
