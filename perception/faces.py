@@ -123,12 +123,11 @@ class YuNetDetector(FaceDetector):
                 return []
         inv = 1.0 / self.scale
         out = []
-        for row in faces:
-            x, y, bw, bh = (float(v) * inv for v in row[:4])
+        for row in faces.tolist():  # Python floats at once: the same values as float(v)
+            x, y, bw, bh = (v * inv for v in row[:4])
             if bw >= self.min_face_px:
-                marks = tuple((float(row[4 + 2 * k]) * inv, float(row[5 + 2 * k]) * inv)
-                              for k in range(5))
-                out.append(Detection(x, y, bw, bh, float(row[-1]), marks))
+                marks = tuple((row[4 + 2 * k] * inv, row[5 + 2 * k] * inv) for k in range(5))
+                out.append(Detection(x, y, bw, bh, row[-1], marks))
         return out
 
 

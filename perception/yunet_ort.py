@@ -195,7 +195,10 @@ def nms(boxes: np.ndarray, scores: np.ndarray, score_threshold: float,
     """Indices kept by OpenCV's ``NMSBoxes`` on the integer boxes, best first."""
     if len(boxes) <= 1:
         return np.arange(len(boxes))
-    rects = [tuple(int(v) for v in b) for b in boxes]
+    if np.isfinite(boxes).all():  # truncated toward zero, as int() does, all at once
+        rects = [tuple(r) for r in boxes.astype(np.int64).tolist()]
+    else:  # int() raises on a box that is not finite, as it should
+        rects = [tuple(int(v) for v in b) for b in boxes]
     keep = cv2.dnn.NMSBoxes(rects, scores.tolist(), score_threshold, nms_threshold,
                             1.0, top_k)
     return np.asarray(keep, dtype=int).reshape(-1)

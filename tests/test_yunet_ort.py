@@ -7,13 +7,14 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from app.bench.detect import _photo, placed_face
 from config import RobotConfig
 from perception.faces import DetectorError, YuNetDetector, default_yunet_model, make_detector
-from perception.yunet_ort import YuNetSession, blob, decode, dynamic_model_bytes, padded
+from perception.yunet_ort import YuNetSession, blob, decode, dynamic_model_bytes, nms, padded
 
 pytest.importorskip("skimage")
 
@@ -203,3 +204,16 @@ def test_a_session_does_not_import_onnx() -> None:
             "YuNetSession(default_yunet_model(), 0.7, 0.3, 50); "
             "assert 'onnx' not in sys.modules and 'onnxruntime' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+
+
+def test_nms_truncates_boxes_toward_zero_as_int_does() -> None:
+    rng = np.random.default_rng(9)
+    boxes = np.concatenate([rng.uniform(-20.0, 40.0, (30, 2)), rng.uniform(5.0, 30.0, (30, 2))],
+                           axis=1).astype(np.float32)
+    scores = rng.uniform(0.7, 1.0, 30).astype(np.float32)
+    rects = [tuple(int(v) for v in b) for b in boxes]
+    want = np.asarray(cv2.dnn.NMSBoxes(rects, scores.tolist(), 0.7, 0.3, 1.0, 50)).reshape(-1)
+    assert nms(boxes, scores, 0.7, 0.3, 50).tolist() == want.tolist() and len(want) > 2
+    boxes[3, 0] = np.inf
+    with pytest.raises(OverflowError):
+        nms(boxes, scores, 0.7, 0.3, 50)
