@@ -161,13 +161,18 @@ def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarr
 def cut_patches(view: np.ndarray, to_template: np.ndarray) -> FacePatches:
     """The face's patches from ``view`` by ``to_template`` (see ``face_view``)."""
     to_patch = PATCH_SCALE * to_template  # exact: a power of two
-    upper = _region(view, to_patch, UPPER_BOX)
+    return FacePatches(_region(view, to_patch, UPPER_BOX), *_mouth_still(view, to_patch))
+
+
+def _mouth_still(view: np.ndarray, to_patch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mouth and still patches of ``cut_patches`` (``to_patch``: its transform times
+    PATCH_SCALE), alone where a registered face needs no upper patch again."""
     mouth = _region(view, to_patch, MOUTH_BOX)
     still = _region(view, to_patch, STILL_BOX)
     contrast = max(math.sqrt((float(np.add.reduce(mouth * mouth, axis=None))
                               + float(np.add.reduce(still * still, axis=None)))
                              / (mouth.size + still.size)), 1.0)
-    return FacePatches(upper, mouth / contrast, still / contrast)
+    return mouth / contrast, still / contrast
 
 
 def mouth_patches(image: np.ndarray, landmarks_px: tuple[Point, ...]) -> FacePatches | None:
@@ -339,8 +344,9 @@ class MouthTracker:
         if before is None or before.upper.shape != patches.upper.shape:
             return track
         dx, dy = register(before.upper, patches.upper)
-        now = patches if dx == dy == 0.0 else cut_patches(view[0], shifted(view[1], dx, dy))
+        mouth, still = (patches.mouth, patches.still) if dx == dy == 0.0 else _mouth_still(
+            view[0], PATCH_SCALE * shifted(view[1], dx, dy))  # the upper patch is not compared
         track.changes = old.changes  # type: ignore[union-attr]
-        track.changes.append((stamp_s, patch_change(now.mouth, before.mouth),
-                              patch_change(now.still, before.still)))
+        track.changes.append((stamp_s, patch_change(mouth, before.mouth),
+                              patch_change(still, before.still)))
         return track
