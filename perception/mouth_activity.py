@@ -94,14 +94,22 @@ def _zero_mean(patch: np.ndarray) -> np.ndarray:
     return p
 
 
+@lru_cache(maxsize=8)
+def _cut(box: tuple[float, float, float, float]) -> tuple[np.ndarray, tuple[int, int]]:
+    """The template region ``box``'s corner in patch pixels and its patch's size."""
+    x0, y0, x1, y1 = box
+    corner = np.array([x0 * PATCH_SCALE, y0 * PATCH_SCALE])
+    corner.flags.writeable = False
+    return corner, (round((x1 - x0) * PATCH_SCALE), round((y1 - y0) * PATCH_SCALE))
+
+
 def _region(image: np.ndarray, to_patch: np.ndarray, box: tuple[float, float, float, float]
             ) -> np.ndarray:
     """The template region ``box`` of ``image`` as a float grayscale patch at PATCH_SCALE,
     zero mean; ``to_patch``: the image's transform to template units times PATCH_SCALE."""
-    x0, y0, x1, y1 = box
+    corner, size = _cut(box)
     out = to_patch.copy()
-    out[:, 2] -= (x0 * PATCH_SCALE, y0 * PATCH_SCALE)
-    size = (round((x1 - x0) * PATCH_SCALE), round((y1 - y0) * PATCH_SCALE))
+    out[:, 2] -= corner
     patch = cv2.warpAffine(image, out, size, flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_REPLICATE)
     if patch.ndim == 3:
@@ -216,12 +224,15 @@ def patch_change(a: np.ndarray, b: np.ndarray, reach_px: int = 1) -> float:
     core = b[r:h - r, r:w - r]
     # every shift's differences at once (a third of the time of one by one); each row's sum
     # in the order np.mean sums a shift's, so the result is the same to the bit
-    # (the windows as sliding_window_view gives them, without its checks and wrapping)
+    # (the windows as sliding_window_view gives them, without its checks and wrapping:
+    # a contiguous patch's own memory read with its strides twice)
     n = 2 * r + 1
-    windows = as_strided(a, (n, n) + core.shape, a.strides * 2, writeable=False)
+    shape = (n, n) + core.shape
+    windows = (np.ndarray(shape, a.dtype, a, 0, a.strides * 2) if a.flags.c_contiguous
+               else as_strided(a, shape, a.strides * 2, writeable=False))
     diffs = windows - core
     np.abs(diffs, out=diffs)
-    sums = np.add.reduce(diffs.reshape((2 * r + 1) ** 2, -1), axis=1)
+    sums = np.add.reduce(diffs.reshape(n * n, -1), axis=1)
     return float(sums.min() / core.size)
 
 

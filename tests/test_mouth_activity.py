@@ -268,3 +268,14 @@ def test_template_transform_is_its_umeyama_formula_to_the_bit() -> None:
         rot = np.array([[z.real, -z.imag], [z.imag, z.real]])
         want = np.hstack([rot, (mt - rot @ ms)[:, None]])
         assert template_transform(src).tobytes() == want.tobytes()
+
+
+def test_patch_change_of_a_view_is_that_of_its_copy() -> None:
+    from perception.mouth_activity import patch_change
+
+    rng = np.random.default_rng(13)
+    big = rng.normal(0, 1, (30, 40)).astype(np.float32)
+    a, b = big[3:17:1, 5:31], rng.normal(0, 1, (14, 26)).astype(np.float32)
+    assert not a.flags.c_contiguous
+    assert patch_change(a, b) == patch_change(a.copy(), b)
+    assert patch_change(big[::2, ::2], b[:, :20]) == patch_change(big[::2, ::2].copy(), b[:, :20])
