@@ -278,4 +278,5 @@ def test_patch_change_of_a_view_is_that_of_its_copy() -> None:
     a, b = big[3:17:1, 5:31], rng.normal(0, 1, (14, 26)).astype(np.float32)
     assert not a.flags.c_contiguous
     assert patch_change(a, b) == patch_change(a.copy(), b)
-    assert patch_change(big[::2, ::2], b[:, :20]) == patch_change(big[::2, ::2].copy(), b[:, :20])
+    c = rng.normal(0, 1, (15, 20)).astype(np.float32)  # a strided view's like
+    assert patch_change(big[::2, ::2], c) == patch_change(big[::2, ::2].copy(), c)
