@@ -20,7 +20,6 @@ import numpy as np
 
 STRIDES = (8, 16, 32)
 DIVISOR = 32  # the network halves the image five times
-BLOB_BUFFERS = 8  # input buffers a session keeps, one per padded size
 
 
 # field numbers of onnx.proto3 on the path to the graph's declared shapes
@@ -140,8 +139,8 @@ def blob(image: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
             raise ValueError(f"blob buffer {out.shape} {out.dtype}, not {shape} float32")
         out[0, :, h:, :] = 0.0  # the padding, whatever an image of another size left there
         out[0, :, :h, w:] = 0.0
-    # the pixels' channels apart (OpenCV's transpose of the (pixel, channel) matrix is twice
-    # as fast as numpy's strided copy), then into the planes as float
+    # the pixels' channels apart by OpenCV's transpose of the (pixel, channel) matrix, then
+    # into the planes as float: a quarter faster than numpy's strided copy of the channels
     planes = cv2.transpose(np.ascontiguousarray(image).reshape(h * w, 3))
     out[0, :, :h, :w] = planes.reshape(3, h, w)
     return out
@@ -226,20 +225,22 @@ class YuNetSession:
         self.score_threshold = score_threshold
         self.nms_threshold = nms_threshold
         self.top_k = top_k
-        # input buffers by padded size, most recently used last: a region's crop varies
-        # in size, but in steps of DIVISOR px, so a few sizes recur
-        self._blobs: dict[tuple[int, int], np.ndarray] = {}
+        # the input buffer of the largest image so far (the camera's whole frame, every
+        # full_every-th frame): a fresh one of its MiB costs page faults; a region's crop
+        # is small and varies in size, so its input is a fresh array
+        self._blob: np.ndarray | None = None
 
     def detect(self, image: np.ndarray) -> np.ndarray:
         """Rows of (x, y, w, h, 5 landmarks as x, y, score) in the pixels of ``image``, as
         FaceDetectorYN gives."""
         h, w = image.shape[:2]
-        key = (padded(h), padded(w))
-        buffer = self._blobs.pop(key, None)
-        if buffer is None and len(self._blobs) >= BLOB_BUFFERS:
-            del self._blobs[next(iter(self._blobs))]  # the least recently used size
-        x = blob(image, buffer)
-        self._blobs[key] = x  # onnxruntime reads the input only while it runs
+        kept = self._blob
+        if kept is not None and kept.shape[2:] == (padded(h), padded(w)):
+            x = blob(image, kept)  # onnxruntime reads its input only while it runs
+        else:
+            x = blob(image)
+            if kept is None or x.size > kept.size:
+                self._blob = x
         values = self._session.run(self._names, {self._input: x})
         boxes, scores, marks = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
                                       self.score_threshold)
