@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 from perception.faces import Detection, Point
 
@@ -43,6 +43,9 @@ MIN_RESPONSE = 0.1  # phase correlation weaker than this is not trusted
 MAX_SHIFT_PX = 4.0  # nor a shift (patch px) larger than this
 PATCH_SCALE = 0.5  # patch pixels per template unit: the mouth patch is 26 x 14 px
 EPS = 1e-6
+# the template's own centroid and its landmarks about it, which every alignment fits to
+_TEMPLATE_MEAN = TEMPLATE.mean(axis=0)
+_TEMPLATE_C = (TEMPLATE - _TEMPLATE_MEAN) @ np.array([1.0, 1j])  # x + iy
 
 
 @dataclass(frozen=True)
@@ -65,30 +68,53 @@ def template_transform(landmarks_px: tuple[Point, ...] | np.ndarray) -> np.ndarr
     """The 2x3 similarity (rotation, uniform scale, shift) that maps image pixels to template
     units, fitted in least squares to the five landmarks (Umeyama's closed form)."""
     src = np.asarray(landmarks_px, dtype=np.float64).reshape(5, 2)
-    ms, mt = src.mean(axis=0), TEMPLATE.mean(axis=0)
-    a, b = src - ms, TEMPLATE - mt
+    ms, mt = _mean_rows(src), _TEMPLATE_MEAN
+    a = src - ms
     # complex form: b = z * a with z = s * exp(i theta) minimising |b - z a|^2
     ac = a[:, 0] + 1j * a[:, 1]
-    bc = b[:, 0] + 1j * b[:, 1]
-    z = complex(np.vdot(ac, bc) / max(float(np.vdot(ac, ac).real), EPS))
+    z = complex(np.vdot(ac, _TEMPLATE_C) / max(float(np.vdot(ac, ac).real), EPS))
     rot = np.array([[z.real, -z.imag], [z.imag, z.real]])
-    return np.hstack([rot, (mt - rot @ ms)[:, None]])
+    out = np.empty((2, 3))
+    out[:, :2] = rot
+    out[:, 2] = mt - rot @ ms
+    return out
 
 
-def _region(image: np.ndarray, to_template: np.ndarray, box: tuple[float, float, float, float]
+def _mean_rows(points: np.ndarray) -> np.ndarray:
+    """``points.mean(axis=0)`` to the bit (numpy's sum, then the division), without the
+    wrapper's checks, which cost more than the sum of five points."""
+    return np.add.reduce(points, axis=0) / points.shape[0]
+
+
+def _zero_mean(patch: np.ndarray) -> np.ndarray:
+    """``patch`` (uint8) as float32 less its mean, ``p - p.mean()`` to the bit: numpy's
+    float32 sum divided in float64 as ``ndarray.mean`` does, subtracted in place."""
+    p = patch.astype(np.float32)
+    p -= np.float32(float(np.add.reduce(p, axis=None)) / p.size)
+    return p
+
+
+@lru_cache(maxsize=8)
+def _cut(box: tuple[float, float, float, float]) -> tuple[np.ndarray, tuple[int, int]]:
+    """The template region ``box``'s corner in patch pixels and its patch's size."""
+    x0, y0, x1, y1 = box
+    corner = np.array([x0 * PATCH_SCALE, y0 * PATCH_SCALE])
+    corner.flags.writeable = False
+    return corner, (round((x1 - x0) * PATCH_SCALE), round((y1 - y0) * PATCH_SCALE))
+
+
+def _region(image: np.ndarray, to_patch: np.ndarray, box: tuple[float, float, float, float]
             ) -> np.ndarray:
     """The template region ``box`` of ``image`` as a float grayscale patch at PATCH_SCALE,
-    zero mean."""
-    x0, y0, x1, y1 = box
-    out = np.diag([PATCH_SCALE, PATCH_SCALE]) @ to_template
-    out[:, 2] -= (x0 * PATCH_SCALE, y0 * PATCH_SCALE)
-    size = (round((x1 - x0) * PATCH_SCALE), round((y1 - y0) * PATCH_SCALE))
+    zero mean; ``to_patch``: the image's transform to template units times PATCH_SCALE."""
+    corner, size = _cut(box)
+    out = to_patch.copy()
+    out[:, 2] -= corner
     patch = cv2.warpAffine(image, out, size, flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_REPLICATE)
     if patch.ndim == 3:
         patch = cv2.cvtColor(patch, cv2.COLOR_BGR2GRAY)
-    p = patch.astype(np.float32)
-    return p - p.mean()
+    return _zero_mean(patch)
 
 
 @dataclass(frozen=True)
@@ -111,7 +137,10 @@ def steady_transform(current: np.ndarray, previous: np.ndarray, centroid_px: np.
     landmarks, and a jitter of a degree misplaces the mouth as much as speech moves it."""
     linear = previous[:, :2] + alpha * (current[:, :2] - previous[:, :2])
     target = current[:, :2] @ centroid_px + current[:, 2]
-    return np.hstack([linear, (target - linear @ centroid_px)[:, None]])
+    out = np.empty((2, 3))
+    out[:, :2] = linear
+    out[:, 2] = target - linear @ centroid_px
+    return out
 
 
 def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarray
@@ -139,12 +168,19 @@ def face_view(image: np.ndarray, landmarks_px: np.ndarray, to_template: np.ndarr
 
 def cut_patches(view: np.ndarray, to_template: np.ndarray) -> FacePatches:
     """The face's patches from ``view`` by ``to_template`` (see ``face_view``)."""
-    upper = _region(view, to_template, UPPER_BOX)
-    mouth = _region(view, to_template, MOUTH_BOX)
-    still = _region(view, to_template, STILL_BOX)
-    contrast = max(math.sqrt((float(np.sum(mouth**2)) + float(np.sum(still**2)))
+    to_patch = PATCH_SCALE * to_template  # exact: a power of two
+    return FacePatches(_region(view, to_patch, UPPER_BOX), *_mouth_still(view, to_patch))
+
+
+def _mouth_still(view: np.ndarray, to_patch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mouth and still patches of ``cut_patches`` (``to_patch``: its transform times
+    PATCH_SCALE), alone where a registered face needs no upper patch again."""
+    mouth = _region(view, to_patch, MOUTH_BOX)
+    still = _region(view, to_patch, STILL_BOX)
+    contrast = max(math.sqrt((float(np.add.reduce(mouth * mouth, axis=None))
+                              + float(np.add.reduce(still * still, axis=None)))
                              / (mouth.size + still.size)), 1.0)
-    return FacePatches(upper, mouth / contrast, still / contrast)
+    return mouth / contrast, still / contrast
 
 
 def mouth_patches(image: np.ndarray, landmarks_px: tuple[Point, ...]) -> FacePatches | None:
@@ -188,8 +224,15 @@ def patch_change(a: np.ndarray, b: np.ndarray, reach_px: int = 1) -> float:
     core = b[r:h - r, r:w - r]
     # every shift's differences at once (a third of the time of one by one); each row's sum
     # in the order np.mean sums a shift's, so the result is the same to the bit
-    diffs = np.abs(sliding_window_view(a, core.shape) - core)
-    sums = np.add.reduce(diffs.reshape((2 * r + 1) ** 2, -1), axis=1)
+    # (the windows as sliding_window_view gives them, without its checks and wrapping:
+    # a contiguous patch's own memory read with its strides twice)
+    n = 2 * r + 1
+    shape = (n, n) + core.shape
+    windows = (np.ndarray(shape, a.dtype, a, 0, a.strides * 2) if a.flags.c_contiguous
+               else as_strided(a, shape, a.strides * 2, writeable=False))
+    diffs = windows - core
+    np.abs(diffs, out=diffs)
+    sums = np.add.reduce(diffs.reshape(n * n, -1), axis=1)
     return float(sums.min() / core.size)
 
 
@@ -199,8 +242,9 @@ def activity_score(mouth_changes: list[float], still_changes: list[float],
     empty."""
     if not mouth_changes:
         return None
-    m = float(np.mean(mouth_changes))
-    s = float(np.mean(still_changes))
+    # np.mean to the bit: numpy's sum, divided as a float
+    m = float(np.add.reduce(np.array(mouth_changes))) / len(mouth_changes)
+    s = float(np.add.reduce(np.array(still_changes))) / len(still_changes)
     return m / (m + gain * s + EPS)
 
 
@@ -300,7 +344,7 @@ class MouthTracker:
         pts = np.asarray(det.landmarks_px, dtype=np.float64)
         to_template = template_transform(pts)
         if old is not None and old.to_template is not None:
-            to_template = steady_transform(to_template, old.to_template, pts.mean(axis=0),
+            to_template = steady_transform(to_template, old.to_template, _mean_rows(pts),
                                            self.settings.steady)
         view = face_view(image, pts, to_template)
         if view is None:
@@ -311,8 +355,9 @@ class MouthTracker:
         if before is None or before.upper.shape != patches.upper.shape:
             return track
         dx, dy = register(before.upper, patches.upper)
-        now = patches if dx == dy == 0.0 else cut_patches(view[0], shifted(view[1], dx, dy))
+        mouth, still = (patches.mouth, patches.still) if dx == dy == 0.0 else _mouth_still(
+            view[0], PATCH_SCALE * shifted(view[1], dx, dy))  # the upper patch is not compared
         track.changes = old.changes  # type: ignore[union-attr]
-        track.changes.append((stamp_s, patch_change(now.mouth, before.mouth),
-                              patch_change(now.still, before.still)))
+        track.changes.append((stamp_s, patch_change(mouth, before.mouth),
+                              patch_change(still, before.still)))
         return track

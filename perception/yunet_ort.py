@@ -126,11 +126,23 @@ def padded(size_px: int) -> int:
     return ((size_px - 1) // DIVISOR + 1) * DIVISOR
 
 
-def blob(image: np.ndarray) -> np.ndarray:
-    """The BGR image as the network's input: float NCHW, zero-padded bottom and right."""
+def blob(image: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The BGR image as the network's input: float NCHW, zero-padded bottom and right; in
+    ``out`` (float32, of the padded shape, any content) if given, which saves a fresh array
+    of a few MiB, and its page faults, per frame."""
     h, w = image.shape[:2]
-    out = np.zeros((1, 3, padded(h), padded(w)), np.float32)
-    out[0, :, :h, :w] = np.moveaxis(image, 2, 0)
+    shape = (1, 3, padded(h), padded(w))
+    if out is None:
+        out = np.zeros(shape, np.float32)
+    else:
+        if out.shape != shape or out.dtype != np.float32:
+            raise ValueError(f"blob buffer {out.shape} {out.dtype}, not {shape} float32")
+        out[0, :, h:, :] = 0.0  # the padding, whatever an image of another size left there
+        out[0, :, :h, w:] = 0.0
+    # the pixels' channels apart by OpenCV's transpose of the (pixel, channel) matrix, then
+    # into the planes as float: a quarter faster than numpy's strided copy of the channels
+    planes = cv2.transpose(np.ascontiguousarray(image).reshape(h * w, 3))
+    out[0, :, :h, :w] = planes.reshape(3, h, w)
     return out
 
 
@@ -140,26 +152,35 @@ def decode(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
     left eye, nose tip, right and left mouth corner, in input pixels) of the anchors over the
     threshold."""
     boxes, scores, marks = [], [], []
+    # a score sqrt(p) >= t needs p >= t^2 but for rounding, and clipping only lowers a
+    # positive product, so every face's anchor has its raw cls * obj over 0.99 t^2: its
+    # exact score is then taken of these few anchors alone
+    bound = 0.99 * score_threshold * score_threshold if score_threshold > 0.0 else None
     for stride in STRIDES:
         cols, rows = pad_w // stride, pad_h // stride
-        cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        cls = outputs[f"cls_{stride}"].reshape(-1)
         assert rows * cols == cls.size, "YuNet output does not match the input size"
-        obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
-        score = np.sqrt(cls * obj)
-        keep = np.flatnonzero(score >= score_threshold)
+        obj = outputs[f"obj_{stride}"].reshape(-1)
+        if bound is None:
+            cand = np.arange(cls.size)
+        else:
+            cand = np.flatnonzero(cls * obj >= bound)
+            if cand.size == 0:
+                continue
+        score = np.sqrt(np.clip(cls[cand], 0.0, 1.0) * np.clip(obj[cand], 0.0, 1.0))
+        hit = score >= score_threshold
+        keep = cand[hit]
         if keep.size == 0:
             continue
-        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
         r, c = np.divmod(keep, cols)
-        cx = (c + bbox[:, 0]) * stride
-        cy = (r + bbox[:, 1]) * stride
-        w = np.exp(bbox[:, 2]) * stride
-        h = np.exp(bbox[:, 3]) * stride
-        boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
-        scores.append(score[keep])
+        cell = np.stack([c, r], axis=1)  # (column, row) of each anchor
+        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
+        centre = (cell + bbox[:, :2]) * stride
+        size = np.exp(bbox[:, 2:]) * stride
+        boxes.append(np.concatenate([centre - size / 2.0, size], axis=1))
+        scores.append(score[hit])
         kps = outputs[f"kps_{stride}"].reshape(-1, 10)[keep]
-        offset = np.tile(np.stack([c, r], axis=1), 5)  # (column, row) under each x, y pair
-        marks.append((kps + offset) * stride)
+        marks.append((kps + np.tile(cell, 5)) * stride)  # (column, row) under each x, y
     if not boxes:
         return (np.zeros((0, 4), np.float32), np.zeros(0, np.float32),
                 np.zeros((0, 10), np.float32))
@@ -173,7 +194,10 @@ def nms(boxes: np.ndarray, scores: np.ndarray, score_threshold: float,
     """Indices kept by OpenCV's ``NMSBoxes`` on the integer boxes, best first."""
     if len(boxes) <= 1:
         return np.arange(len(boxes))
-    rects = [tuple(int(v) for v in b) for b in boxes]
+    if np.isfinite(boxes).all():  # truncated toward zero, as int() does, all at once
+        rects = [tuple(r) for r in boxes.astype(np.int64).tolist()]
+    else:  # int() raises on a box that is not finite, as it should
+        rects = [tuple(int(v) for v in b) for b in boxes]
     keep = cv2.dnn.NMSBoxes(rects, scores.tolist(), score_threshold, nms_threshold,
                             1.0, top_k)
     return np.asarray(keep, dtype=int).reshape(-1)
@@ -201,11 +225,22 @@ class YuNetSession:
         self.score_threshold = score_threshold
         self.nms_threshold = nms_threshold
         self.top_k = top_k
+        # the input buffer of the largest image so far (the camera's whole frame, every
+        # full_every-th frame): a fresh one of its MiB costs page faults; a region's crop
+        # is small and varies in size, so its input is a fresh array
+        self._blob: np.ndarray | None = None
 
     def detect(self, image: np.ndarray) -> np.ndarray:
         """Rows of (x, y, w, h, 5 landmarks as x, y, score) in the pixels of ``image``, as
         FaceDetectorYN gives."""
-        x = blob(image)
+        h, w = image.shape[:2]
+        kept = self._blob
+        if kept is not None and kept.shape[2:] == (padded(h), padded(w)):
+            x = blob(image, kept)  # onnxruntime reads its input only while it runs
+        else:
+            x = blob(image)
+            if kept is None or x.size > kept.size:
+                self._blob = x
         values = self._session.run(self._names, {self._input: x})
         boxes, scores, marks = decode(dict(zip(self._names, values)), x.shape[3], x.shape[2],
                                       self.score_threshold)

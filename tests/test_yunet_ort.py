@@ -7,13 +7,14 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from app.bench.detect import _photo, placed_face
 from config import RobotConfig
 from perception.faces import DetectorError, YuNetDetector, default_yunet_model, make_detector
-from perception.yunet_ort import blob, decode, dynamic_model_bytes, padded
+from perception.yunet_ort import YuNetSession, blob, decode, dynamic_model_bytes, nms, padded
 
 pytest.importorskip("skimage")
 
@@ -63,6 +64,90 @@ def test_input_is_padded_to_the_networks_divisor() -> None:
     x = blob(image)
     assert x.shape == (1, 3, 512, 640) and x.dtype == np.float32
     assert x[0, :, :485, :638].min() == 7 and x[0, :, 485:, :].max() == 0
+
+
+def _blob_formula(image: np.ndarray) -> np.ndarray:
+    """The network's input by its definition: zeros, the image's channels as planes."""
+    h, w = image.shape[:2]
+    out = np.zeros((1, 3, padded(h), padded(w)), np.float32)
+    out[0, :, :h, :w] = np.moveaxis(image, 2, 0)
+    return out
+
+
+def test_blob_in_a_reused_buffer_is_the_formulas_after_any_size() -> None:
+    rng = np.random.default_rng(3)
+    buffers: dict[tuple[int, int], np.ndarray] = {}
+    # the same padded size (512 x 640) after a bigger image, a smaller one, a crop (not
+    # contiguous); then one without padding, and a 1-pixel image
+    for h, w in [(485, 638), (512, 640), (481, 609), (490, 620), (64, 96), (1, 1), (33, 31)]:
+        image = rng.integers(0, 256, (h, w, 3), np.uint8)
+        if (h, w) == (490, 620):
+            image = rng.integers(0, 256, (500, 700, 3), np.uint8)[5:495, 40:660]
+        expected = _blob_formula(image)
+        key = expected.shape[2:]
+        buffer = buffers.setdefault(key, np.full(expected.shape, np.nan, np.float32))
+        got = blob(image, buffer)
+        assert got is buffer and np.array_equal(got, expected)
+        assert np.array_equal(blob(image), expected)
+    with pytest.raises(ValueError):
+        blob(np.zeros((40, 40, 3), np.uint8), np.zeros((1, 3, 32, 32), np.float32))
+
+
+def test_a_session_gives_the_same_rows_for_a_size_seen_again(cfg: RobotConfig) -> None:
+    session = YuNetSession(default_yunet_model(), 0.7, 0.3, 50)
+    face, _ = placed_face("astronaut", 90, 380, 582, np.random.default_rng(5), _photo("rocket"))
+    first = session.detect(face)
+    h, w = face.shape[:2]
+    assert padded(h - 3) == padded(h) and padded(w - 3) == padded(w)
+    session.detect(np.full((h - 3, w - 3, 3), 200, np.uint8))  # the same padded size
+    session.detect(face[:100, :100])
+    assert np.array_equal(session.detect(face), first) and len(first) == 1
+
+
+def _decode_formula(outputs: dict[str, np.ndarray], pad_w: int, pad_h: int,
+                    threshold: float) -> list[np.ndarray]:
+    """``decode`` by its definition: every anchor's score, then those over the threshold."""
+    boxes, scores, marks = [], [], []
+    for stride in (8, 16, 32):
+        cols = pad_w // stride
+        cls = np.clip(outputs[f"cls_{stride}"].reshape(-1), 0.0, 1.0)
+        obj = np.clip(outputs[f"obj_{stride}"].reshape(-1), 0.0, 1.0)
+        score = np.sqrt(cls * obj)
+        keep = np.flatnonzero(score >= threshold)
+        bbox = outputs[f"bbox_{stride}"].reshape(-1, 4)[keep]
+        r, c = np.divmod(keep, cols)
+        cx, cy = (c + bbox[:, 0]) * stride, (r + bbox[:, 1]) * stride
+        w, h = np.exp(bbox[:, 2]) * stride, np.exp(bbox[:, 3]) * stride
+        boxes.append(np.stack([cx - w / 2.0, cy - h / 2.0, w, h], axis=1))
+        scores.append(score[keep])
+        kps = outputs[f"kps_{stride}"].reshape(-1, 10)[keep]
+        marks.append((kps + np.tile(np.stack([c, r], axis=1), 5)) * stride)
+    return [np.concatenate(x).astype(np.float32) for x in (boxes, scores, marks)]
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.3, 0.7, 0.9])
+def test_decode_keeps_the_anchors_and_values_of_its_definition(threshold: float) -> None:
+    rng = np.random.default_rng(8)
+    pad_w, pad_h = 128, 96
+    outputs = {}
+    for stride in (8, 16, 32):
+        n = (pad_w // stride) * (pad_h // stride)
+        # scores around every threshold, a few outside 0..1 and NaN, as a network may give
+        cls = rng.uniform(-0.2, 1.3, n).astype(np.float32)
+        obj = rng.uniform(0.3, 1.1, n).astype(np.float32)
+        cls[:3], obj[3:6] = np.nan, -0.5
+        near = np.float32(threshold) ** 2  # products right at the threshold's square
+        cls[6:9] = np.nextafter(near, 0.0), near, np.nextafter(near, 1.0)
+        obj[6:9] = 1.0
+        outputs[f"cls_{stride}"] = cls.reshape(1, n, 1)
+        outputs[f"obj_{stride}"] = obj.reshape(1, n, 1)
+        outputs[f"bbox_{stride}"] = rng.normal(0.0, 1.0, (1, n, 4)).astype(np.float32)
+        outputs[f"kps_{stride}"] = rng.normal(0.0, 2.0, (1, n, 10)).astype(np.float32)
+    got = decode(outputs, pad_w, pad_h, threshold)
+    want = _decode_formula(outputs, pad_w, pad_h, threshold)
+    assert len(want[1]) > 5
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype and g.shape == w.shape and g.tobytes() == w.tobytes()
 
 
 def test_decode_places_an_anchor_box_in_input_pixels() -> None:
@@ -119,3 +204,16 @@ def test_a_session_does_not_import_onnx() -> None:
             "YuNetSession(default_yunet_model(), 0.7, 0.3, 50); "
             "assert 'onnx' not in sys.modules and 'onnxruntime' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+
+
+def test_nms_truncates_boxes_toward_zero_as_int_does() -> None:
+    rng = np.random.default_rng(9)
+    boxes = np.concatenate([rng.uniform(-20.0, 40.0, (30, 2)), rng.uniform(5.0, 30.0, (30, 2))],
+                           axis=1).astype(np.float32)
+    scores = rng.uniform(0.7, 1.0, 30).astype(np.float32)
+    rects = [tuple(int(v) for v in b) for b in boxes]
+    want = np.asarray(cv2.dnn.NMSBoxes(rects, scores.tolist(), 0.7, 0.3, 1.0, 50)).reshape(-1)
+    assert nms(boxes, scores, 0.7, 0.3, 50).tolist() == want.tolist() and len(want) > 2
+    boxes[3, 0] = np.inf
+    with pytest.raises(OverflowError):
+        nms(boxes, scores, 0.7, 0.3, 50)
