@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from operator import attrgetter
 
@@ -93,10 +93,6 @@ class PersonEstimate:
     def sigma_m(self) -> float:
         """Square root of the largest eigenvalue of the position covariance."""
         return math.sqrt(max(float(np.linalg.eigvalsh(np.asarray(self.covariance))[-1]), 0.0))
-
-
-def _vec(a: Iterable[float]) -> Vec3:
-    return tuple(float(v) for v in a)  # type: ignore[return-value]
 
 
 SOUND_LATE_S = 0.03  # a sound block this much older than the belief is applied at its time
@@ -336,10 +332,12 @@ class Belief(LifeCycleSteps):
             p = f @ p @ f.T + q
             if self._too_uncertain(p):
                 return None
-        cov = p[:3, :3]
+        xs = x.tolist()  # (the floats float() gives each entry)
+        r0, r1, r2 = p[:3].tolist()
         return PersonEstimate(
-            track_id=tr.id, stamp_s=t_s, position_m=_vec(x[:3]), velocity_m_s=_vec(x[3:]),
-            covariance=tuple(_vec(row) for row in cov),  # type: ignore[arg-type]
+            track_id=tr.id, stamp_s=t_s, position_m=tuple(xs[:3]),  # type: ignore[arg-type]
+            velocity_m_s=tuple(xs[3:]),  # type: ignore[arg-type]
+            covariance=(tuple(r0[:3]), tuple(r1[:3]), tuple(r2[:3])),  # type: ignore[arg-type]
             status=tr.status, speaking=t_s <= tr.speaking_until_s,
             first_seen_s=tr.first_seen_s, last_seen_s=tr.last_seen_s,
             unseen_speaker=tr.unseen_speaker, voice_onset_s=tr.voice_onset_s,

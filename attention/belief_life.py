@@ -188,4 +188,23 @@ class LifeCycleSteps(VoiceSteps):
             self.counts["deleted"] += len(dead)
 
     def _too_uncertain(self, p: np.ndarray) -> bool:
-        return float(np.linalg.eigvalsh(p[:3, :3])[-1]) > self.settings.delete_sigma_m**2
+        """Whether the position sd (largest eigenvalue) passes ``delete_sigma_m``."""
+        return too_uncertain(p, self.settings.delete_sigma_m**2)
+
+
+def too_uncertain(p: np.ndarray, limit_m2: float) -> bool:
+    """Whether the largest eigenvalue of ``p``'s position block (by ``eigvalsh``, which
+    reads its lower triangle) exceeds ``limit_m2``. A symmetric matrix's eigenvalues are
+    at most its Frobenius norm in size, so a track well inside the limit (every one the
+    robot keeps, at each decision) is told so without the eigenvalues; near it, or for
+    non-finite entries, by ``eigvalsh`` itself (the same answer either way)."""
+    (a00, _, _, *_), (a10, a11, _, *_), (a20, a21, a22, *_) = p[:3].tolist()
+    if a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * (a10 * a10 + a20 * a20 + a21 * a21) \
+            < NORM_MARGIN * limit_m2 * limit_m2:
+        return False
+    return float(np.linalg.eigvalsh(p[:3, :3])[-1]) > limit_m2
+
+
+# the Frobenius bound is trusted this far inside the limit (its square): far beyond the
+# rounding of the norm's sum and of eigvalsh (a few 1e-16 of the matrix's norm)
+NORM_MARGIN = 1.0 - 1e-6
