@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from attention.measurement_models import cone_hx
+from attention.measurement_models import cone_angle
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track
 from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
 from config.behaviour import Belief as BeliefSettings
@@ -33,7 +33,7 @@ def front_bearing(m: SoundMeasurement, distance_m: float, height_m: float) -> fl
 
     def cone(a: float) -> float:
         x = np.array([ox + distance_m * math.cos(a), oy + distance_m * math.sin(a), height_m])
-        return float(cone_hx(x, m.origin_m, m.axis_m)[0])
+        return cone_angle(x, m.origin_m, m.axis_m)
 
     for _ in range(8):
         err = cone(az) - m.cone_angle_rad
@@ -113,7 +113,7 @@ class VoiceSteps:
         for tr in self._tracks:
             if tr is hypothesis or not visible(tr, t_s):
                 continue
-            cone = float(cone_hx(tr.kf.x, origin, axis)[0])
+            cone = cone_angle(tr.kf.x, origin, axis)
             gap = min(abs(cone - c) for c in hypothesis.voice_cones)
             if gap > clearance:
                 continue

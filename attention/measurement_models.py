@@ -60,38 +60,58 @@ def bearing_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
 def cone_hx(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]) -> np.ndarray:
     """The cone angle asin(((p - o) . axis) / |p - o|) of the position in ``x`` about the
     microphone axis. It is the same for every point on the cone, front or back."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
+    return np.array([cone_angle(x, origin_m, axis_m)])
+
+
+def _position(x: Sequence[float]) -> list[float]:
+    """The state's position as floats (one conversion of an array: numpy's scalars would
+    give the same floats, each operation slower)."""
+    return x[:3].tolist() if isinstance(x, np.ndarray) else list(x[:3])
+
+
+def cone_angle(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[float]
+               ) -> float:
+    """``cone_hx`` as a float (its one entry)."""
+    px, py, pz = _position(x)
+    dx, dy, dz = px - origin_m[0], py - origin_m[1], pz - origin_m[2]
     r = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
     u = (dx * axis_m[0] + dy * axis_m[1] + dz * axis_m[2]) / r
-    return np.array([math.asin(max(-1.0, min(1.0, u)))])
+    return math.asin(max(-1.0, min(1.0, u)))
+
+
+def cone_gradient(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[float]
+                  ) -> tuple[float, float, float]:
+    """``cone_jacobian``'s position entries (its velocity ones are zero)."""
+    px, py, pz = _position(x)
+    d = (px - origin_m[0], py - origin_m[1], pz - origin_m[2])
+    r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
+    along = d[0] * axis_m[0] + d[1] * axis_m[1] + d[2] * axis_m[2]
+    u = along / r
+    scale = 1.0 / math.sqrt(max(1.0 - u * u, _ENDFIRE))
+    r3 = r**3
+    return ((axis_m[0] / r - along * d[0] / r3) * scale,
+            (axis_m[1] / r - along * d[1] / r3) * scale,
+            (axis_m[2] / r - along * d[2] / r3) * scale)
 
 
 def cone_jacobian(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]
                   ) -> np.ndarray:
     """d(cone angle)/d(state), 1x6: (axis / r - (d . axis) d / r^3) / sqrt(1 - u^2)."""
-    d = (x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2])
-    r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
-    along = d[0] * axis_m[0] + d[1] * axis_m[1] + d[2] * axis_m[2]
-    u = along / r
-    scale = 1.0 / math.sqrt(max(1.0 - u * u, _ENDFIRE))
-    h = np.zeros((1, 6))
-    for k in range(3):
-        h[0, k] = (axis_m[k] / r - along * d[k] / r**3) * scale
-    return h
+    return np.array([(*cone_gradient(x, origin_m, axis_m), 0.0, 0.0, 0.0)])
 
 
 def range_xy_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
     """Horizontal distance of the position in ``x`` from ``origin_m``."""
-    return np.array([math.hypot(x[0] - origin_m[0], x[1] - origin_m[1])])
+    px, py, _ = _position(x)
+    return np.array([math.hypot(px - origin_m[0], py - origin_m[1])])
 
 
 def range_xy_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
     """d(horizontal distance)/d(state), 1x6."""
-    dx, dy = x[0] - origin_m[0], x[1] - origin_m[1]
+    px, py, _ = _position(x)
+    dx, dy = px - origin_m[0], py - origin_m[1]
     r = max(math.hypot(dx, dy), 1e-9)
-    h = np.zeros((1, 6))
-    h[0, 0], h[0, 1] = dx / r, dy / r
-    return h
+    return np.array([(dx / r, dy / r, 0.0, 0.0, 0.0, 0.0)])
 
 
 def proportional_range(r: np.ndarray, measured_m: float, predicted_m: float) -> np.ndarray:

@@ -29,7 +29,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from attention.measurement_models import cone_hx, cone_jacobian
+import numpy as np
+
+from attention.measurement_models import cone_angle, cone_gradient
 from attention.track import Track
 from perception.measurements import SoundMeasurement
 
@@ -77,9 +79,9 @@ class Credit:
 def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
     """(squared Mahalanobis distance, variance) of the block's cone angle under ``tr``."""
     x, p = tr.kf.x, tr.kf.P
-    h = cone_jacobian(x, m.origin_m, m.axis_m)[0, :3]
+    h = np.array(cone_gradient(x, m.origin_m, m.axis_m))  # (cone_jacobian's first three)
     var = float(h @ p[:3, :3] @ h) + m.sigma_rad**2
-    y = m.cone_angle_rad - float(cone_hx(x, m.origin_m, m.axis_m)[0])
+    y = m.cone_angle_rad - cone_angle(x, m.origin_m, m.axis_m)
     return y * y / var, var
 
 

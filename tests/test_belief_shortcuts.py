@@ -43,3 +43,46 @@ def test_too_uncertain_at_the_limit() -> None:
     for lam in (np.nextafter(2.25, 0.0), 2.25, np.nextafter(2.25, 9.0)):
         p = np.diag([lam, 1e-3, 1e-3, 1.0, 1.0, 1.0])
         assert too_uncertain(p, 2.25) == (float(np.linalg.eigvalsh(p[:3, :3])[-1]) > 2.25)
+
+
+def _cone_jacobian_reference(x: np.ndarray, origin_m, axis_m) -> np.ndarray:
+    """The cone angle's Jacobian entry by entry, in numpy's scalars."""
+    d = (x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2])
+    r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
+    along = d[0] * axis_m[0] + d[1] * axis_m[1] + d[2] * axis_m[2]
+    u = along / r
+    scale = 1.0 / math.sqrt(max(1.0 - u * u, 1e-6))
+    h = np.zeros((1, 6))
+    for k in range(3):
+        h[0, k] = (axis_m[k] / r - along * d[k] / r**3) * scale
+    return h
+
+
+def test_cone_models_are_the_entrywise_ones() -> None:
+    from attention.measurement_models import (
+        cone_angle,
+        cone_gradient,
+        cone_hx,
+        cone_jacobian,
+        range_xy_hx,
+        range_xy_jacobian,
+    )
+    rng = np.random.default_rng(5)
+    for k in range(3000):
+        x = rng.normal(size=6) * rng.choice([0.01, 1.0, 5.0])
+        origin = tuple(rng.normal(size=3).tolist()) if k % 2 else rng.normal(size=3)
+        axis = rng.normal(size=3)
+        axis = tuple((axis / np.linalg.norm(axis)).tolist())
+        d = x[:3] - np.asarray(origin)
+        r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
+        u = (d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2]) / r
+        angle = math.asin(max(-1.0, min(1.0, u)))
+        assert cone_angle(x, origin, axis) == angle
+        assert cone_hx(x, origin, axis).tolist() == [angle]
+        want = _cone_jacobian_reference(x, origin, axis)
+        assert cone_jacobian(x, origin, axis).tolist() == want.tolist()
+        assert list(cone_gradient(x, origin, axis)) == want[0, :3].tolist()
+        dx, dy = x[0] - origin[0], x[1] - origin[1]
+        rxy = max(math.hypot(dx, dy), 1e-9)
+        assert range_xy_hx(x, origin).tolist() == [math.hypot(dx, dy)]
+        assert range_xy_jacobian(x, origin).tolist() == [[dx / rxy, dy / rxy, 0, 0, 0, 0]]
