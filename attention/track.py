@@ -142,6 +142,17 @@ def well_conditioned(r0: Sequence[float], r1: Sequence[float], r2: Sequence[floa
     return m2 > MIN_CORRELATION_DET and det > MIN_CORRELATION_DET
 
 
+def inverse(s: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv(s)``; a 1x1 ``s`` (a cone angle's, a range's) as 1 / s, the float
+    LAPACK's solve gives it, without numpy's checks (a zero or non-finite one by ``inv``,
+    which raises or propagates as it does)."""
+    if s.shape == (1, 1):
+        v = s.item()
+        if v != 0.0 and math.isfinite(v):
+            return np.array([[1.0 / v]])
+    return np.linalg.inv(s)
+
+
 class PersonEKF(ExtendedKalmanFilter):
     """filterpy's extended Kalman filter, made lighter for many people at camera rate.
 
@@ -171,15 +182,16 @@ class PersonEKF(ExtendedKalmanFilter):
             args = (args,)
         if not isinstance(hx_args, tuple):
             hx_args = (hx_args,)
-        z = np.atleast_1d(np.asarray(z, dtype=float))
+        if type(z) is not np.ndarray or z.dtype != np.float64 or z.ndim == 0:
+            z = np.atleast_1d(np.asarray(z, dtype=float))  # (a float array is kept as it is)
         if R is None:
             R = self.R
-        elif np.isscalar(R):
+        elif type(R) is not np.ndarray and np.isscalar(R):
             R = np.eye(len(z)) * R
         H = HJacobian(self.x, *args)
         PHT = self.P @ H.T
         self.S = H @ PHT + R
-        self.SI = np.linalg.inv(self.S)
+        self.SI = inverse(self.S)
         self.K = PHT @ self.SI
         self.y = residual(z, Hx(self.x, *hx_args))
         self.x = self.x + self.K @ self.y

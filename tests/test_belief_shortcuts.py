@@ -86,3 +86,19 @@ def test_cone_models_are_the_entrywise_ones() -> None:
         rxy = max(math.hypot(dx, dy), 1e-9)
         assert range_xy_hx(x, origin).tolist() == [math.hypot(dx, dy)]
         assert range_xy_jacobian(x, origin).tolist() == [[dx / rxy, dy / rxy, 0, 0, 0, 0]]
+
+
+def test_inverse_is_numpys() -> None:
+    from attention.track import inverse
+    rng = np.random.default_rng(9)
+    values = np.exp(rng.uniform(-700.0, 700.0, 20000)) * rng.choice([-1.0, 1.0], 20000)
+    for v in [*values.tolist(), 1.0, 3.0, 5e-324, -1e308]:
+        s = np.array([[v]])
+        assert inverse(s).tolist() == np.linalg.inv(s).tolist()
+    for _ in range(200):
+        s = rng.normal(size=(3, 3))
+        assert inverse(s).tolist() == np.linalg.inv(s).tolist()
+    with np.errstate(all="ignore"):
+        for v in (math.nan, math.inf):
+            assert np.array_equal(inverse(np.array([[v]])), np.linalg.inv(np.array([[v]])),
+                                  equal_nan=True)
