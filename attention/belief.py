@@ -267,14 +267,18 @@ class Belief(LifeCycleSteps):
         if unwritten:  # no faces
             write_states(old, x_all, p_all)
         # a chance for the tracks not hit: predicted inside a view, not hidden (when every
-        # track was hit, nobody needs it)
+        # track was hit, nobody needs it; the life cycle reads it of the others alone, so a
+        # view that none of them is inside needs no occlusion test)
         seen = None
         if not hit.issuperset(map(_ID, old)):
             fronts = np.fromiter((tr.status == "confirmed" for tr in old), bool, len(old))
+            missed = np.fromiter((tr.id not in hit for tr in old), bool, len(old))
             in_view = np.zeros(len(old), dtype=bool)
             for v in views:
-                in_view = in_view | (v.sees_many(predicted) & ~hidden_behind(
-                    predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
+                inside = v.sees_many(predicted) & missed
+                if True in inside.tolist():
+                    in_view = in_view | (inside & ~hidden_behind(
+                        predicted, v.origin_m, fronts, self.settings.occlusion_radius_m))
             seen = in_view.tolist()
         self._life_cycle(stamp_s, old, hit, seen)
 
