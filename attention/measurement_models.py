@@ -82,6 +82,13 @@ def cone_angle(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[f
 def cone_gradient(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[float]
                   ) -> tuple[float, float, float]:
     """``cone_jacobian``'s position entries (its velocity ones are zero)."""
+    return cone_angle_gradient(x, origin_m, axis_m)[1]
+
+
+def cone_angle_gradient(x: Sequence[float], origin_m: Sequence[float],
+                        axis_m: Sequence[float]
+                        ) -> tuple[float, tuple[float, float, float]]:
+    """``cone_angle`` and ``cone_gradient`` at once (the offset and its length made once)."""
     px, py, pz = _position(x)
     d = (px - origin_m[0], py - origin_m[1], pz - origin_m[2])
     r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
@@ -89,9 +96,10 @@ def cone_gradient(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequenc
     u = along / r
     scale = 1.0 / math.sqrt(max(1.0 - u * u, _ENDFIRE))
     r3 = r**3
-    return ((axis_m[0] / r - along * d[0] / r3) * scale,
-            (axis_m[1] / r - along * d[1] / r3) * scale,
-            (axis_m[2] / r - along * d[2] / r3) * scale)
+    return math.asin(max(-1.0, min(1.0, u))), (
+        (axis_m[0] / r - along * d[0] / r3) * scale,
+        (axis_m[1] / r - along * d[1] / r3) * scale,
+        (axis_m[2] / r - along * d[2] / r3) * scale)
 
 
 def cone_jacobian(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from attention.measurement_models import cone_angle, cone_gradient
+from attention.measurement_models import cone_angle_gradient
 from attention.track import Track
 from perception.measurements import SoundMeasurement
 
@@ -79,9 +79,10 @@ class Credit:
 def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
     """(squared Mahalanobis distance, variance) of the block's cone angle under ``tr``."""
     x, p = tr.kf.x, tr.kf.P
-    h = np.array(cone_gradient(x, m.origin_m, m.axis_m))  # (cone_jacobian's first three)
+    angle, gradient = cone_angle_gradient(x, m.origin_m, m.axis_m)
+    h = np.array(gradient)  # (cone_jacobian's first three)
     var = float(h @ p[:3, :3] @ h) + m.sigma_rad**2
-    y = m.cone_angle_rad - cone_angle(x, m.origin_m, m.axis_m)
+    y = m.cone_angle_rad - angle
     return y * y / var, var
 
 
