@@ -20,23 +20,23 @@ def face_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
 def face_hx_floats(x: Sequence[float], origin_m: Sequence[float]
                    ) -> tuple[float, float, float]:
     """``face_hx`` as a tuple of floats (for loops over many tracks)."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
+    px, py, pz = _position(x)
+    dx, dy, dz = px - origin_m[0], py - origin_m[1], pz - origin_m[2]
     rxy = math.hypot(dx, dy)
     return math.atan2(dy, dx), math.atan2(dz, rxy), math.sqrt(rxy * rxy + dz * dz)
 
 
 def face_jacobian(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:
     """d(azimuth, elevation, range)/d(state), 3x6 (zero in the velocities)."""
-    dx, dy, dz = x[0] - origin_m[0], x[1] - origin_m[1], x[2] - origin_m[2]
+    px, py, pz = _position(x)
+    dx, dy, dz = px - origin_m[0], py - origin_m[1], pz - origin_m[2]
     rxy2 = max(dx * dx + dy * dy, 1e-12)
     rxy = math.sqrt(rxy2)
     r2 = rxy2 + dz * dz
     r = math.sqrt(r2)
-    h = np.zeros((3, 6))
-    h[0, 0], h[0, 1] = -dy / rxy2, dx / rxy2
-    h[1, 0], h[1, 1], h[1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
-    h[2, 0], h[2, 1], h[2, 2] = dx / r, dy / r, dz / r
-    return h
+    return np.array(((-dy / rxy2, dx / rxy2, 0.0, 0.0, 0.0, 0.0),
+                     (-dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2, 0.0, 0.0, 0.0),
+                     (dx / r, dy / r, dz / r, 0.0, 0.0, 0.0)))
 
 
 def face_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:

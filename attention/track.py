@@ -26,6 +26,7 @@ from attention.measurement_models import (
     cone_hx,
     cone_jacobian,
     face_hx,
+    face_hx_floats,
     face_jacobian,
     face_residual,
     proportional_range,
@@ -311,7 +312,7 @@ class Track:
         ``r``: the face's covariance as an array, if the caller has it (it is changed).
         """
         z = np.array([m.azimuth_rad, m.elevation_rad, m.range_m])
-        az, el, rng = face_hx(self.kf.x, m.origin_m).tolist()
+        az, el, rng = face_hx_floats(self.kf.x, m.origin_m)
         r = proportional_range(np.array(m.covariance, dtype=float) if r is None else r,
                                m.range_m, rng)
         if (abs((m.azimuth_rad - az + math.pi) % (2 * math.pi) - math.pi) <= LINEAR_BEARING_RAD

@@ -125,3 +125,27 @@ def test_the_last_step_remembered_is_the_cache_s() -> None:
         cached._last = {False: (math.nan, None), True: (math.nan, None)}  # no memory
         g, r = cached.matrices(dt, coasting)
         assert f.tolist() == g.tolist() and q.tolist() == r.tolist()
+
+
+def test_face_models_are_the_entrywise_ones() -> None:
+    from attention.measurement_models import face_hx, face_hx_floats, face_jacobian
+    rng = np.random.default_rng(6)
+    for k in range(3000):
+        x = rng.normal(size=6) * rng.choice([0.01, 1.0, 5.0])
+        if k % 50 == 0:
+            x[:2] = 0.0  # straight above the camera: the floor of rxy^2
+        origin = tuple(rng.normal(size=3).tolist()) if k % 2 else rng.normal(size=3)
+        dx, dy, dz = x[0] - origin[0], x[1] - origin[1], x[2] - origin[2]
+        rxy2 = max(dx * dx + dy * dy, 1e-12)
+        rxy, r2 = math.sqrt(rxy2), rxy2 + dz * dz
+        r = math.sqrt(r2)
+        h = np.zeros((3, 6))
+        h[0, 0], h[0, 1] = -dy / rxy2, dx / rxy2
+        h[1, 0], h[1, 1], h[1, 2] = -dx * dz / (r2 * rxy), -dy * dz / (r2 * rxy), rxy / r2
+        h[2, 0], h[2, 1], h[2, 2] = dx / r, dy / r, dz / r
+        got = face_jacobian(x, origin)
+        assert got.tolist() == h.tolist() and np.signbit(got).tolist() == np.signbit(h).tolist()
+        hxy = math.hypot(dx, dy)
+        want = (math.atan2(dy, dx), math.atan2(dz, hxy), math.sqrt(hxy * hxy + dz * dz))
+        assert face_hx_floats(x, origin) == want
+        assert face_hx(x, origin).tolist() == list(want)
