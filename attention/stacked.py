@@ -47,7 +47,8 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
     """``Track.predict_to(t_s)`` for every track: those sharing a step length and motion
     (F, Q) are predicted together; tracks already at or past ``t_s`` stay. Returns the
     states (N, 6) and covariances (N, 6, 6) stacked in the order of ``tracks`` when all of
-    them were predicted together (the usual case), else None. ``rows``: stacked states and
+    them were predicted together (the usual case), or with ``write`` False when all of them
+    were predicted, else None. ``rows``: stacked states and
     covariances and their row views (``face_updates``' ``rows_out``); where every track
     still holds exactly those views, in order, they are taken as they are, not stacked
     again. ``write`` False: stacked states returned are not given to the tracks (only
@@ -67,9 +68,13 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
         if t_s - times[0] > 0.0:
             groups[t_s - times[0], coast_first] = list(tracks)
     else:
-        for tr, t0, seen in zip(tracks, times, last):
+        apart: dict[tuple[float, bool], list[int]] = {}  # the groups' rows
+        for k, (t0, seen) in enumerate(zip(times, last)):
             if t_s - t0 > 0.0:
-                groups.setdefault((t_s - t0, t_s - seen > COAST_AFTER_S), []).append(tr)
+                apart.setdefault((t_s - t0, t_s - seen > COAST_AFTER_S), []).append(k)
+        if not write and sum(map(len, apart.values())) == len(tracks):
+            return _predicted_apart(tracks, t_s, model, apart, rows)
+        groups = {key: [tracks[k] for k in at] for key, at in apart.items()}
     x = p = None
     stacked = len(groups) == 1 and len(next(iter(groups.values()))) == len(tracks)
     for (dt, coasting), group in groups.items():
@@ -81,14 +86,42 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
         else:
             xs = np.array([tr.kf.x for tr in group])
             ps = np.array([tr.kf.P for tr in group])
-        x = (f @ xs[..., None])[..., 0]
-        fp = f @ ps  # (F P) F' then as one product of all the rows: the same floats
-        p = (fp.reshape(-1, 6) @ f.T).reshape(fp.shape) + q
+        x, p = propagate(f, q, xs, ps)
         if write or not stacked:
             write_states(group, x, p)
         for tr in group:
             tr.t_s = t_s
     return (x, p) if stacked else None  # type: ignore[return-value]
+
+
+def _predicted_apart(tracks: Sequence[Track], t_s: float, model: MotionModel,
+                     groups: dict[tuple[float, bool], list[int]], rows: Rows | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``predict_all`` of tracks all predicted, in several groups (their rows in
+    ``tracks``, by step and motion), stacked in the order of ``tracks`` and not written:
+    each group's products on its own rows, as ``predict_all`` takes them."""
+    if rows is not None and len(tracks) == len(rows[2]) \
+            and all(map(is_, map(_KF_X, tracks), rows[2])) \
+            and all(map(is_, map(_KF_P, tracks), rows[3])):
+        xs, ps = rows[0], rows[1]
+    else:
+        xs, ps = stack(tracks)
+    x, p = np.empty_like(xs), np.empty_like(ps)
+    for (dt, coasting), at in groups.items():
+        f, q = model.matrices(dt, coasting)
+        x[at], p[at] = propagate(f, q, xs[at], ps[at])
+    for tr in tracks:
+        tr.t_s = t_s
+    return x, p
+
+
+def propagate(f: np.ndarray, q: np.ndarray, xs: np.ndarray, ps: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """F x and F P F' + Q of stacked states (N, 6) and covariances (N, 6, 6): the floats of
+    ``PersonEKF.predict`` on each."""
+    x = (f @ xs[..., None])[..., 0]
+    fp = f @ ps  # (F P) F' then as one product of all the rows: the same floats
+    return x, (fp.reshape(-1, 6) @ f.T).reshape(fp.shape) + q
 
 
 def write_states(tracks: Sequence[Track], x: np.ndarray, p: np.ndarray) -> None:

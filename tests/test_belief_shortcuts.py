@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from attention.belief_life import too_uncertain
+from attention.stacked import predict_all
 
 
 def _covariances(rng: np.random.Generator, count: int) -> list[np.ndarray]:
@@ -149,3 +150,20 @@ def test_face_models_are_the_entrywise_ones() -> None:
         want = (math.atan2(dy, dx), math.atan2(dz, hxy), math.sqrt(hxy * hxy + dz * dz))
         assert face_hx_floats(x, origin) == want
         assert face_hx(x, origin).tolist() == list(want)
+
+
+def test_a_prediction_left_stacked_in_several_groups_is_each_track_s() -> None:
+    from tests.test_belief_stacked import MODEL, copies, crowd
+    for seed in range(6):
+        tracks = crowd(6, seed)  # several step lengths and motions
+        ref = copies(tracks)
+        got = predict_all(tracks, 0.4, MODEL, write=False)
+        assert got is not None
+        for k, tr in enumerate(ref):
+            tr.predict_to(0.4, MODEL)
+            assert got[0][k].tolist() == tr.kf.x.tolist()
+            assert got[1][k].tolist() == tr.kf.P.tolist()
+        assert [tr.t_s for tr in tracks] == [0.4] * 6
+    tracks = crowd(4, 1)
+    tracks[2].t_s = 0.5  # one not predicted: nothing stacked
+    assert predict_all(tracks, 0.4, MODEL, write=False) is None
