@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from config.schema import Camera, RobotConfig
-from gaze.kinematics import GazeAngles, camera_pose
+from gaze.kinematics import GazeAngles, Pose, camera_pose
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -111,10 +111,14 @@ def camera_view(cfg: RobotConfig, camera: str | Camera, angles: GazeAngles,
     """The view of ``camera`` (a name or its record) with the gaze joints at ``angles``,
     as it was at ``stamp_s``; range and margin from ``cfg.attention.belief``."""
     cam = cfg.camera(camera) if isinstance(camera, str) else camera
-    pose = camera_pose(cfg.kinematics, cam, angles)
+    return pose_view(cfg, cam, camera_pose(cfg.kinematics, cam, angles), stamp_s)
+
+
+def pose_view(cfg: RobotConfig, cam: Camera, pose: Pose, stamp_s: float) -> CameraView:
+    """``camera_view`` of ``cam`` at ``pose`` (the camera's, found already: a frame's)."""
     hfov, vfov = fields_of_view(cam)
-    rot = tuple(tuple(float(v) for v in row) for row in pose.rotation)
-    origin = tuple(float(v) for v in pose.position_m)
+    rot = tuple(map(tuple, pose.rotation.tolist()))
+    origin = tuple(pose.position_m.tolist())
     belief = cfg.attention.belief
     return CameraView(cam.name, stamp_s, rot, origin, hfov, vfov,  # type: ignore[arg-type]
                       belief.max_view_range_m, belief.view_margin_m)

@@ -8,7 +8,9 @@ OpenCV's optical frame (x right, y down, z forward) is used only inside the Open
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -49,8 +51,19 @@ class CameraModel:
         k = np.array([[fx, 0.0, (w - 1) / 2.0], [0.0, fy, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
         return cls(cam.name, w, h, k, np.zeros(0))
 
+    @cached_property
+    def _pinhole(self) -> tuple[float, float, float, float] | None:
+        """(fx, fy, cx, cy) as floats for a camera without distortion, else None."""
+        if self.dist.size:
+            return None
+        k = self.camera_matrix
+        return float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
+
     def pixel_to_ray(self, u: np.ndarray | float, v: np.ndarray | float) -> np.ndarray:
         """Unit rays (N, 3) in the camera body frame through pixels (u, v), undistorted."""
+        pinhole = self._pinhole
+        if pinhole is not None and isinstance(u, float | int | list | tuple):
+            return _pinhole_rays(pinhole, u, v)  # a face's few pixels: floats, no arrays
         pts = np.column_stack([np.ravel(u), np.ravel(v)]).astype(np.float64).reshape(-1, 1, 2)
         if self.dist.size:
             norm = cv2.undistortPoints(pts, self.camera_matrix, self.dist).reshape(-1, 2)
@@ -69,6 +82,22 @@ class CameraModel:
         px, _ = cv2.projectPoints(optical.reshape(-1, 1, 3), zero, zero, self.camera_matrix,
                                   self.dist if self.dist.size else None)
         return px.reshape(-1, 2)
+
+
+def _pinhole_rays(pinhole: tuple[float, float, float, float], u: float | Sequence[float],
+                  v: float | Sequence[float]) -> np.ndarray:
+    """``CameraModel.pixel_to_ray`` without distortion for a few pixels, in float arithmetic
+    that rounds as its arrays do (norm: the sum of the three squares in order, then sqrt)."""
+    fx, fy, cx, cy = pinhole
+    us = (u,) if isinstance(u, float | int) else u
+    vs = (v,) if isinstance(v, float | int) else v
+    rows = []
+    for pu, pv in zip(us, vs, strict=True):
+        x = (float(pu) - cx) / fx
+        y = (float(pv) - cy) / fy
+        n = math.sqrt(1.0 + x * x + y * y)
+        rows.append((1.0 / n, -x / n, -y / n))
+    return np.array(rows, dtype=np.float64).reshape(-1, 3)
 
 
 def load_calibration(path: str, name: str = "camera") -> CameraModel:

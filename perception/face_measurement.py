@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from config.schema import Camera, Faces, RobotConfig
-from gaze.kinematics import camera_pose
+from gaze.kinematics import Pose, camera_pose
 from perception.camera import Frame
 from perception.camera_model import CameraModel, bearing_of
 from perception.faces import Detection, FaceDetector, make_detector
@@ -78,7 +78,7 @@ def measure(det: Detection, model: CameraModel, rotation: np.ndarray, origin_m: 
     cov = ((sigma_az**2, 0.0, 0.0), (0.0, sigma_el**2, 0.0), (0.0, 0.0, sigma_r**2))
     return FaceMeasurement(
         stamp_s=stamp_s, camera=camera, azimuth_rad=az, elevation_rad=el, range_m=rng,
-        covariance=cov, origin_m=tuple(float(x) for x in origin_m),  # type: ignore[arg-type]
+        covariance=cov, origin_m=tuple(origin_m.tolist()),  # type: ignore[arg-type]
         score=det.score, box_px=(det.x_px, det.y_px, det.w_px, det.h_px),
         mouth_activity=mouth_activity,
     )
@@ -92,9 +92,15 @@ def rotation_homography(model: CameraModel, rotation_before: np.ndarray,
     """The homography from a frame's pixels to a later frame's of the same camera, rotated
     from ``rotation_before`` to ``rotation_now`` (camera to global frame): where a distant
     still point moves by the camera's own rotation (distortion ignored)."""
-    k = model.camera_matrix
+    return _homography(model.camera_matrix, np.linalg.inv(model.camera_matrix),
+                       rotation_before, rotation_now)
+
+
+def _homography(k: np.ndarray, k_inv: np.ndarray, rotation_before: np.ndarray,
+                rotation_now: np.ndarray) -> np.ndarray:
+    """``rotation_homography`` with the camera matrix's inverse given (a camera's own, kept)."""
     r = _BODY_TO_OPTICAL @ rotation_now.T @ rotation_before @ _BODY_TO_OPTICAL.T
-    return k @ r @ np.linalg.inv(k)
+    return k @ r @ k_inv
 
 
 class CameraTurn:
@@ -103,6 +109,7 @@ class CameraTurn:
 
     def __init__(self, model: CameraModel) -> None:
         self.model = model
+        self._k_inv = np.linalg.inv(model.camera_matrix)  # the same every frame
         self._rotation: np.ndarray | None = None  # the camera's at the last frame
 
     def step(self, rotation: np.ndarray, homography: bool = True) -> np.ndarray | None:
@@ -111,7 +118,7 @@ class CameraTurn:
         before, self._rotation = self._rotation, rotation
         if before is None or not homography:
             return None
-        return rotation_homography(self.model, before, rotation)
+        return _homography(self.model.camera_matrix, self._k_inv, before, rotation)
 
 
 class FacePerception:
@@ -127,6 +134,7 @@ class FacePerception:
         self.history = history if history is not None else JointHistory()
         self.mouths = MouthTracker()
         self._turn = CameraTurn(self.model)
+        self.pose: Pose | None = None  # the camera's at the last frame measured
 
     @property
     def detector(self) -> FaceDetector:
@@ -148,6 +156,7 @@ class FacePerception:
         its last frame. ``activity``: the mouth scores found elsewhere (a replay's detector
         process), instead of this camera's tracker."""
         pose = camera_pose(self.cfg.kinematics, self.camera, self.history.at(frame.stamp_s))
+        self.pose = pose  # the pipeline's view of this frame is from the same pose
         motion = self._turn.step(pose.rotation, homography=activity is None)
         if activity is None:
             activity = self.mouths.update(frame.stamp_s, frame.image, dets, motion)

@@ -105,6 +105,8 @@ class Agent:
 
     def _take_requests(self) -> bool:
         """Applies the requests come since the last step; whether there were any."""
+        if self._requests.empty():  # the usual step: no request, and no exception raised
+            return False
         taken = False
         while True:
             try:

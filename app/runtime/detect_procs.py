@@ -59,6 +59,7 @@ class Motion:
         self._gaze = GazeController(cfg)
         self.history = JointHistory(span_s=span_s)
         self._turns = {c.name: CameraTurn(CameraModel.from_config(c)) for c in cfg.cameras}
+        self._cameras = {c.name: c for c in cfg.cameras}
 
     def joints(self, stamp_s: float, readings: dict[str, float]) -> None:
         """A joint reading, as ``Agent.joints`` gives it to the pipeline."""
@@ -69,7 +70,7 @@ class Motion:
         """The homography of ``camera``'s rotation since its last frame (None at its first),
         as ``FacePerception.measurements`` finds it."""
         angles: GazeAngles = self.history.at(stamp_s)
-        rotation = camera_pose(self.cfg.kinematics, self.cfg.camera(camera), angles).rotation
+        rotation = camera_pose(self.cfg.kinematics, self._cameras[camera], angles).rotation
         return self._turns[camera].step(rotation)
 
 

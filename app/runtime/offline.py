@@ -297,7 +297,7 @@ def _replayed(cfg: RobotConfig, out: Path, video: bool, cameras: list[str],
     from app.runtime.sinks import QueuedSink, VideoSink
 
     timelines = TimelineSink(out)
-    sinks: list = [QueuedSink(timelines, "timelines")]
+    sinks: list = [QueuedSink(timelines, "timelines", batch=256)]  # read only at the end
     if video and cameras:
         sinks.append(QueuedSink(VideoSink(out / "cameras.mp4", cameras), "video", capacity=8))
     sinks.extend(extra)

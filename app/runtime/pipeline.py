@@ -11,7 +11,7 @@ from app.runtime.proc_worker import audio_analysers
 from attention.arbiter import STAMP_TOLERANCE_S, Arbiter
 from attention.belief import Belief, PersonEstimate
 from attention.records import Decision
-from attention.visibility import camera_view
+from attention.visibility import pose_view
 from config import RobotConfig
 from gaze.kinematics import GazeAngles
 from perception.camera import Frame
@@ -76,8 +76,8 @@ class Pipeline:
             ms = fp.measurements(frame, dets, act)
             results.append(FrameResult(frame, tuple(dets), tuple(ms)))
             measurements.extend(ms)
-            views.append(camera_view(self.cfg, fp.camera, self.history.at(frame.stamp_s),
-                                     frame.stamp_s))
+            views.append(pose_view(self.cfg, fp.camera, fp.pose,  # type: ignore[arg-type]
+                                   frame.stamp_s))  # the pose ``measurements`` found
             self.counts.frames += 1
             self.counts.detections += len(dets)
         confirmed = self.belief.counts["confirmed"]

@@ -96,33 +96,44 @@ def takes(sink: Any, kind: type) -> bool:
 _END = object()
 
 
+class _Batch(list):
+    """Records queued together (``QueuedSink`` with ``batch``): one wake-up of the sink's
+    thread for many records, in their order."""
+
+
 class QueuedSink:
     """Runs ``sink`` on a thread of its own: ``put`` only enqueues. ``drop_when_full``: a
     full queue drops the record (counted in ``dropped``) instead of waiting, for live use.
-    An error of the sink is raised again by ``close`` (and ``put`` after it), never lost."""
+    An error of the sink is raised again by ``close`` (and ``put`` after it), never lost.
+    ``batch`` > 1 (offline, for a sink nobody watches as it goes, e.g. the timelines):
+    records go to the thread ``batch`` at a time (the rest at ``close``), which saves the
+    producer a thread wake-up per record; nothing is lost or reordered."""
 
     def __init__(self, sink: Sink, name: str, capacity: int = 2048,
-                 drop_when_full: bool = False) -> None:
+                 drop_when_full: bool = False, batch: int = 1) -> None:
         self.sink = sink
         self.takes = getattr(sink, "takes", None)  # what is not taken is never queued
         self.dropped = 0
         self.error: BaseException | None = None
         self._drop = drop_when_full
+        self._batch = 1 if drop_when_full else max(1, batch)
+        self._held = _Batch()  # records not yet queued (with ``batch``)
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=capacity)
         self._thread = threading.Thread(target=self._drain, name=f"sink-{name}", daemon=True)
         self._thread.start()
 
     def _drain(self) -> None:
         while True:
-            record = self._queue.get()
-            if record is _END:
+            item = self._queue.get()
+            if item is _END:
                 return
-            if self.error is not None:
-                continue  # a failed sink takes nothing more; close() raises its error
-            try:
-                self.sink.put(record)
-            except BaseException as exc:  # handed to the producer at close()
-                self.error = exc
+            for record in item if type(item) is _Batch else (item,):
+                if self.error is not None:
+                    break  # a failed sink takes nothing more; close() raises its error
+                try:
+                    self.sink.put(record)
+                except BaseException as exc:  # handed to the producer at close()
+                    self.error = exc
 
     def put(self, record: Record) -> None:
         if not takes(self, type(record)):
@@ -132,11 +143,19 @@ class QueuedSink:
                 self._queue.put_nowait(record)
             except queue.Full:
                 self.dropped += 1
+        elif self._batch > 1:
+            self._held.append(record)
+            if len(self._held) >= self._batch:
+                self._queue.put(self._held)
+                self._held = _Batch()
         else:
             self._queue.put(record)
 
     def close(self) -> None:
         """Waits for the queue to drain, then closes the sink; raises the sink's error."""
+        if self._held:
+            self._queue.put(self._held)
+            self._held = _Batch()
         self._queue.put(_END)
         self._thread.join()
         try:
@@ -147,19 +166,27 @@ class QueuedSink:
 
 
 class Sinks:
-    """Several sinks as one; closing closes all (every one, even if one fails)."""
+    """Several sinks as one; closing closes all (every one, even if one fails). Which sinks
+    take a record type is looked up once per type (the agent asks for every record)."""
 
     def __init__(self, sinks: Sequence[Sink] = ()) -> None:
         self.sinks = list(sinks)
+        self._takers: dict[type, tuple[Sink, ...]] = {}  # the sinks that take a type
+
+    def takers(self, kind: type) -> tuple[Sink, ...]:
+        """The sinks that take records of ``kind``, in their order."""
+        found = self._takers.get(kind)
+        if found is None:
+            found = self._takers[kind] = tuple(s for s in self.sinks if takes(s, kind))
+        return found
 
     def put(self, record: Record) -> None:
-        for sink in self.sinks:
-            if takes(sink, type(record)):
-                sink.put(record)
+        for sink in self.takers(type(record)):
+            sink.put(record)
 
     def wants(self, kind: type) -> bool:
         """Whether any sink takes records of ``kind``: the agent builds only those."""
-        return any(takes(sink, kind) for sink in self.sinks)
+        return bool(self.takers(kind))
 
     def close(self) -> None:
         errors = []
