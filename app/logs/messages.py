@@ -189,8 +189,8 @@ def decode(schema_name: str, message: dict[str, Any], decode_images: bool = True
     if schema_name == "robotinho.Joints":
         commands = message.get("commands_rad")
         return JointsMsg(float(message["stamp_s"]), tuple(message["names"]),
-                         tuple(float(p) for p in message["positions_rad"]),
-                         None if commands is None else tuple(float(c) for c in commands))
+                         tuple(map(float, message["positions_rad"])),
+                         None if commands is None else tuple(map(float, commands)))
     if schema_name == "robotinho.Tracks":
         return TracksMsg(float(message["stamp_s"]), tuple(
             PersonMsg(int(p["track_id"]), _vec3(p["position_m"]), str(p["status"]),
