@@ -207,3 +207,19 @@ def test_sinks_give_each_record_to_the_sinks_that_take_it() -> None:
     assert every.got == [record, "text"] * 2 and joints.got == [record] * 2
     assert sinks.wants(JointsMsg) and sinks.wants(str)
     assert not Sinks([joints]).wants(str)  # type: ignore[list-item]
+
+
+def test_message_indexes_read_as_mcap_reads_them() -> None:
+    from mcap.records import MessageIndex
+
+    from app.logs.reader import _message_index
+
+    whole = struct.pack("<HI", 3, 32) + struct.pack("<QQQQ", 5, 0, 9, 120)
+    for body in (whole, whole[:-16] + b"\x00" * 3, struct.pack("<HI", 3, 0), whole[:4]):
+        try:
+            expected = MessageIndex.read(ReadDataStream(io.BytesIO(body)))
+        except Exception as exc:
+            with pytest.raises(type(exc)):
+                _message_index(body, ReadDataStream(io.BytesIO(body)))
+        else:
+            assert _message_index(body, ReadDataStream(io.BytesIO(body))) == expected

@@ -47,6 +47,8 @@ from app.logs.writer import (
 _KNOWN_OPCODES = {int(op) for op in Opcode}
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_INDEX_HEAD = struct.Struct("<HI")  # a message index's channel id, its entries' length
+_INDEX_ENTRY = struct.Struct("<QQ")  # log time, offset in the chunk
 
 
 def _chunk_records(chunk: Chunk, validate_crc: bool = False) -> list:
@@ -135,6 +137,16 @@ def _writer_jpeg(data: bytes) -> bytes | None:
         return binascii.a2b_base64(memoryview(data)[where[0]:where[1]], strict_mode=True)
     except binascii.Error:
         return None
+
+
+def _message_index(body: bytes, stream: ReadDataStream) -> MessageIndex:
+    """``MessageIndex.read(stream)`` of a message index record's ``body``, its (time, offset)
+    pairs unpacked at once when they fill the body as they should (else mcap reads it)."""
+    if len(body) >= 6:
+        channel_id, records_length = _INDEX_HEAD.unpack_from(body)
+        if records_length % 16 == 0 and records_length == len(body) - 6:
+            return MessageIndex(channel_id, list(_INDEX_ENTRY.iter_unpack(body[6:])))
+    return MessageIndex.read(stream)
 
 
 @dataclass(frozen=True)
@@ -241,7 +253,7 @@ class LogReader:
             if messages:
                 self._units.append(_Unit(offset, chunk.message_start_time, None))
         elif opcode == Opcode.MESSAGE_INDEX:
-            self._check_index(MessageIndex.read(stream), length)
+            self._check_index(_message_index(body, stream), length)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
             record = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}.get(
                 Opcode(opcode), lambda s: Message.read(s, length))(stream)
