@@ -34,7 +34,7 @@ def face_range_m(model: CameraModel, det: Detection, face_width_m: float,
     u, v = det.centre_px
     half = (det.w_px if width_px is None else width_px) / 2.0
     rays = model.pixel_to_ray([u - half, u + half], [v, v])
-    alpha = math.acos(float(np.clip(rays[0] @ rays[1], -1.0, 1.0)))
+    alpha = math.acos(min(max(float(rays[0] @ rays[1]), -1.0), 1.0))  # np.clip's, on a float
     return face_width_m / (2.0 * math.tan(alpha / 2.0))
 
 

@@ -223,3 +223,20 @@ def test_message_indexes_read_as_mcap_reads_them() -> None:
                 _message_index(body, ReadDataStream(io.BytesIO(body)))
         else:
             assert _message_index(body, ReadDataStream(io.BytesIO(body))) == expected
+
+
+def test_face_range_is_the_clipped_array_formula(cfg: RobotConfig) -> None:
+    import math
+
+    from perception.face_measurement import face_range_m
+    from perception.faces import Detection
+
+    model = CameraModel.from_config(cfg.cameras[0])
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        det = Detection(*rng.uniform(0, 400, 2), *rng.uniform(0.01, 120, 2), 0.9)
+        u, v = det.centre_px
+        rays = model.pixel_to_ray(np.array([u - det.w_px / 2, u + det.w_px / 2]),
+                                  np.array([v, v]))
+        alpha = math.acos(float(np.clip(rays[0] @ rays[1], -1.0, 1.0)))
+        assert face_range_m(model, det, 0.16) == 0.16 / (2.0 * math.tan(alpha / 2.0))
