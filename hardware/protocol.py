@@ -13,6 +13,7 @@ byte after the rejected sync), counts every kind of error and recovers at the ne
 from __future__ import annotations
 
 import binascii
+import functools
 import math
 import struct
 from collections.abc import Sequence
@@ -30,9 +31,14 @@ OVERHEAD = HEADER + 2  # plus the CRC
 POSITION_UNIT_RAD = 1e-4  # int16 position = round(rad / 1e-4): +-3.2767 rad
 COMPLIANCE_STEPS = 255  # u8 compliance = round(c * 255), c in [0, 1]
 COMMAND_FLAG_RELAX = 0x01
+_UNCLAMPED_RAD = 3.2  # positions within +-this round to within the i16 range unclamped
 
 _CMD_ITEM = struct.Struct("<hB")
 _STATUS_ITEM = struct.Struct("<hBBb")
+_CRC = struct.Struct("<H")
+# the flags a status can carry, by their bits (decoded per actuator every cycle)
+_ACTUATOR_FLAGS = tuple(ActuatorFlag(bits) for bits in range(0x20))
+_BOARD_FLAGS = tuple(BoardFlag(bits) for bits in range(0x04))
 
 
 def crc16(data: bytes) -> int:
@@ -58,16 +64,48 @@ def _position(rad: float) -> int:
     return max(-32768, min(32767, round(rad / POSITION_UNIT_RAD)))
 
 
+def _positions(rads: Sequence[float]) -> list[int]:
+    """``_position`` of each of ``rads`` in one pass (the 12 ms loop encodes every cycle)."""
+    if not all(map(math.isfinite, rads)):
+        raise ValueError("positions sent to the board must be finite")
+    unit = POSITION_UNIT_RAD
+    if rads and min(rads) >= -_UNCLAMPED_RAD and max(rads) <= _UNCLAMPED_RAD:
+        return [round(rad / unit) for rad in rads]  # all well inside the i16 range
+    return [max(-32768, min(32767, round(rad / unit))) for rad in rads]
+
+
+def _clamped_rounds(values: Sequence[float], scale: float, lo: int, hi: int) -> list[int]:
+    """``max(lo, min(hi, round(v * scale)))`` of each value (no clamping needed when all lie
+    within [lo, hi] / scale, the usual case)."""
+    if values and lo <= min(values) * scale and max(values) * scale <= hi:
+        return [round(v * scale) for v in values]
+    return [max(lo, min(hi, round(v * scale))) for v in values]
+
+
+@functools.lru_cache(maxsize=16)
+def _record(head: str, item: str, n: int) -> struct.Struct:
+    """The struct of a whole frame body or payload: ``head`` then ``n`` times ``item``."""
+    return struct.Struct("<" + head + item * n)
+
+
+def _frame(body: bytes) -> bytes:
+    return SYNC + body + _CRC.pack(binascii.crc_hqx(body, 0xFFFF))
+
+
 def encode_command(seq: int, cmd: JointCommand) -> bytes:
     """A command frame: flags u8, count u8, then per actuator target i16 and compliance u8."""
     n = len(cmd.targets_rad)
     if len(cmd.compliance) != n or n > 255:
         raise ValueError("one compliance per target, at most 255 actuators")
-    parts = [struct.pack("<BB", COMMAND_FLAG_RELAX if cmd.relax else 0, n)]
-    for target, comp in zip(cmd.targets_rad, cmd.compliance):
-        level = round(min(max(comp, 0.0), 1.0) * COMPLIANCE_STEPS)
-        parts.append(_CMD_ITEM.pack(_position(target), level))
-    return encode_frame(TYPE_COMMAND, seq, b"".join(parts))
+    steps = COMPLIANCE_STEPS
+    items: list[int] = [0] * (2 * n)
+    items[0::2] = _positions(cmd.targets_rad)
+    # one level per distinct compliance (usually one for all actuators)
+    level = {comp: round(min(max(comp, 0.0), 1.0) * steps) for comp in set(cmd.compliance)}
+    items[1::2] = [level[comp] for comp in cmd.compliance]
+    body = _record("HBBBB", "hB", n).pack(command_payload_size(n) + 2, TYPE_COMMAND, seq & 0xFF,
+                                          COMMAND_FLAG_RELAX if cmd.relax else 0, n, *items)
+    return _frame(body)
 
 
 def command_payload_size(n: int) -> int:
@@ -100,6 +138,31 @@ def encode_status(
     """A status frame: board flags u8, echoed command seq u8, count u8, then per actuator
     position i16, flags u8, temperature u8 (deg C) and load i8 (percent of maximum torque)."""
     n = len(positions_rad)
+    if not len(flags) == len(temperature_c) == len(load) == n:  # as many items as the shortest
+        return _encode_status_items(seq, echo_seq, board_flags, positions_rad, flags,
+                                    temperature_c, load)
+    items: list[int] = [0] * (4 * n)
+    items[0::4] = _positions(positions_rad)
+    items[1::4] = [int(flag) & 0xFF for flag in flags]
+    items[2::4] = _clamped_rounds(temperature_c, 1.0, 0, 255)
+    items[3::4] = _clamped_rounds(load, 100.0, -100, 100)
+    body = _record("HBBBBB", "hBBb", n).pack(status_payload_size(n) + 2, TYPE_STATUS,
+                                             seq & 0xFF, board_flags & 0xFF, echo_seq & 0xFF,
+                                             n, *items)
+    return _frame(body)
+
+
+def _encode_status_items(
+    seq: int,
+    echo_seq: int,
+    board_flags: int,
+    positions_rad: Sequence[float],
+    flags: Sequence[int],
+    temperature_c: Sequence[float],
+    load: Sequence[float],
+) -> bytes:
+    """``encode_status`` item by item: series of unequal lengths give the shortest's items."""
+    n = len(positions_rad)
     parts = [struct.pack("<BBB", board_flags & 0xFF, echo_seq & 0xFF, n)]
     for pos, flag, temp, ld in zip(positions_rad, flags, temperature_c, load):
         parts.append(_STATUS_ITEM.pack(
@@ -120,14 +183,13 @@ def decode_status(payload: bytes, seq: int, stamp_s: float) -> JointStatus | Non
     board_flags, echo, n = payload[0], payload[1], payload[2]
     if len(payload) != status_payload_size(n):
         return None
-    pos, flg, temp, load = [], [], [], []
-    for p, f, t, ld in _STATUS_ITEM.iter_unpack(payload[3:]):
-        pos.append(p * POSITION_UNIT_RAD)
-        flg.append(ActuatorFlag(f & 0x1F))
-        temp.append(float(t))
-        load.append(ld / 100.0)
-    return JointStatus(stamp_s, seq, echo, BoardFlag(board_flags & 0x03), tuple(pos),
-                       tuple(flg), tuple(temp), tuple(load))
+    values = _record("3x", "hBBb", n).unpack(payload)
+    unit = POSITION_UNIT_RAD
+    return JointStatus(stamp_s, seq, echo, _BOARD_FLAGS[board_flags & 0x03],
+                       tuple([p * unit for p in values[0::4]]),
+                       tuple([_ACTUATOR_FLAGS[f & 0x1F] for f in values[1::4]]),
+                       tuple([float(t) for t in values[2::4]]),
+                       tuple([ld / 100.0 for ld in values[3::4]]))
 
 
 @dataclass(frozen=True)
