@@ -40,6 +40,15 @@ class AttentionDrive(GazeDrive):
         self._speech: tuple[float, Loudness] | None = None  # begun, not yet given to the face
         eye_pitch = cfg.gaze.pitch.joints[0].actuators
         self._eye_pitch = [self.table.index(a) for a in eye_pitch]
+        # per cycle constants: each arm's rest pose and, per arm actuator, its bus index and
+        # the most it may move in a period
+        self._rest = {side: rest_targets(cfg, arm) for side, arm in self._arms.items()}
+        self._arm_steps = {
+            name: (self.table.index(name),
+                   self.table.max_speed_rad_s[self.table.index(name)] * cfg.control_period_s)
+            for arm in self._arms.values() for name in arm.actuators}
+        self._face_index = ({} if self.face is None else
+                            {name: self.table.index(name) for name in self.face.actuators})
         k = cfg.kinematics
         self._head_m = (0.0, 0.0, k.spine_offset_m[2] + k.neck_offset_m[2]
                         + k.left_eye_offset_m[2])  # as the arbiter's
@@ -70,20 +79,20 @@ class AttentionDrive(GazeDrive):
             return cmd
         decision = self.decision
         pointing = decision.pointing if decision is not None else None
-        readings = dict(zip(self.table.names, state.status.positions_rad))
+        readings = self.readings_of(state.status)
         angles = self.gaze.angles_of(readings)
         targets = list(cmd.targets_rad)
+        last = state.last_sent.targets_rad
+        steps = self._arm_steps
         for side, arm in self._arms.items():
             if pointing is not None and pointing.arm == side:
                 wanted = pointing_targets(self.cfg, arm,
                                           pointing.position_at(state.stamp_s, self._horizon_s),
                                           angles)
             else:
-                wanted = rest_targets(self.cfg, arm)
-            last = state.last_sent.targets_rad
+                wanted = self._rest[side]
             for name, value in wanted.items():
-                k = self.table.index(name)  # at most the top speed: nothing for safety to cut
-                step = self.table.max_speed_rad_s[k] * self.cfg.control_period_s
+                k, step = steps[name]  # at most the top speed: nothing for safety to cut
                 targets[k] = min(max(value, last[k] - step), last[k] + step)
         if self.face is not None:
             self._face(state, decision, targets)
@@ -105,7 +114,8 @@ class AttentionDrive(GazeDrive):
                 and decision.gaze.reason != "unseen speaker"):
             attended = decision.gaze.track_id
         last = state.last_sent.targets_rad
-        current = {name: last[self.table.index(name)] for name in face.actuators}
+        index = self._face_index
+        current = {name: last[k] for name, k in index.items()}
         for name, value in face.step(state.stamp_s, current, pitch, direction,
                                      attended).items():
-            targets[self.table.index(name)] = value
+            targets[index[name]] = value

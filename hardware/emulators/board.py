@@ -69,6 +69,8 @@ class BoardEmulator:
         self.positions = list(table.neutral_rad)
         self.targets = list(table.neutral_rad)
         self.compliance = [0.0] * table.size
+        self._speeds_of: list[float] | None = None  # the compliances _speed_list is for
+        self._speed_list: list[float] = []
         self.relaxed = False
         self.commands_applied = 0
         self.statuses_sent = 0
@@ -188,15 +190,22 @@ class BoardEmulator:
             self.board_flags = flags
             if self.relaxed:
                 return
-            for k in range(self.table.size):
-                speed = self.table.max_speed_rad_s[k] * (1.0 - 0.7 * self.compliance[k])
-                step = speed * dt
-                err = self.targets[k] - self.positions[k]
-                self.positions[k] += max(-step, min(step, err))
+            steps = [speed * dt for speed in self._speeds()]
+            self.positions[:] = [p + max(-step, min(step, t - p)) for p, t, step
+                                 in zip(self.positions, self.targets, steps)]
             if dt > 0.0 or not self._history:
                 self._history.append((now, list(self.positions)))
             else:  # no time passed: the newest entry is now
                 self._history[-1] = (now, list(self.positions))
+
+    def _speeds(self) -> list[float]:
+        """Each servo's top speed at its compliance (the compliant ones are slower), made again
+        only when a command changed the compliances."""
+        if self.compliance != self._speeds_of:
+            self._speeds_of = list(self.compliance)
+            self._speed_list = [top * (1.0 - 0.7 * c) for top, c
+                                in zip(self.table.max_speed_rad_s, self.compliance)]
+        return self._speed_list
 
     def _reported_positions(self) -> list[float]:
         """The positions an answer reports (before noise), by the reading latency: one period
@@ -205,13 +214,9 @@ class BoardEmulator:
         if latency == 0:
             if self.relaxed:
                 return list(self.positions)
-            out = []
-            for k in range(self.table.size):
-                speed = self.table.max_speed_rad_s[k] * (1.0 - 0.7 * self.compliance[k])
-                step = speed * self.period_s
-                err = self.targets[k] - self.positions[k]
-                out.append(self.positions[k] + max(-step, min(step, err)))
-            return out
+            period = self.period_s
+            return [p + max(-step, min(step, t - p)) for p, t, step
+                    in zip(self.positions, self.targets, (s * period for s in self._speeds()))]
         if latency == 1:
             return list(self.positions)
         when = self._last_update_s - (latency - 1) * self.period_s + 1e-9
