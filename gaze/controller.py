@@ -80,12 +80,19 @@ def estimate_positions(readings_rad: Sequence[float],
     if not recent_targets_rad:
         return list(readings_rad)
     last = recent_targets_rad[-1]
-    out = []
-    for k, reading in enumerate(readings_rad):
-        lo = min(t[k] for t in recent_targets_rad)
-        hi = max(t[k] for t in recent_targets_rad)
-        out.append(last[k] if lo - tolerance_rad <= reading <= hi + tolerance_rad else reading)
-    return out
+    n = len(readings_rad)
+    if any(len(t) != n for t in recent_targets_rad):  # malformed: fail as joint by joint would
+        out = []
+        for k, reading in enumerate(readings_rad):
+            lo = min(t[k] for t in recent_targets_rad)
+            hi = max(t[k] for t in recent_targets_rad)
+            out.append(last[k] if lo - tolerance_rad <= reading <= hi + tolerance_rad
+                       else reading)
+        return out
+    # each joint's recent targets as one column (the same values in the same order)
+    return [lastk if min(col) - tolerance_rad <= reading <= max(col) + tolerance_rad
+            else reading
+            for reading, col, lastk in zip(readings_rad, zip(*recent_targets_rad), last)]
 
 
 class ChainController:

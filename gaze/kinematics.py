@@ -115,23 +115,45 @@ def _yaw_pitch(yaw: float, pitch: float) -> Mat3:
     return (cy * cp, -sy, cy * sp, sy * cp, cy, sy * sp, -sp, 0.0, cp)
 
 
+def _level(rot: Mat3, pos: Vec, offset: Sequence[float], yaw: float, pitch: float
+           ) -> tuple[Mat3, Vec]:
+    """The frame of a link at ``offset`` in the frame ``rot``, ``pos``, after its joints."""
+    d = _apply(rot, offset)
+    return _mul(rot, _yaw_pitch(yaw, pitch)), (pos[0] + d[0], pos[1] + d[1], pos[2] + d[2])
+
+
+# the neck frame of the angles last asked about: within a cycle the gaze step (its camera's
+# error, both eyes' vergence) and the simulated cameras ask for the same GazeAngles object
+_last_neck: tuple[Kinematics | None, GazeAngles | None, tuple[Mat3, Vec]] = (
+    None, None, ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
+
+
+def _neck(kin: Kinematics, q: GazeAngles) -> tuple[Mat3, Vec]:
+    """Rotation and position of the neck link after its joints (the same objects, frozen,
+    give the same frame: it is kept for them)."""
+    global _last_neck
+    last = _last_neck
+    if last[1] is q and last[0] is kin:
+        return last[2]
+    frame = _level(*_level(_yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0),
+                           kin.spine_offset_m, q.spine_yaw_rad, q.spine_pitch_rad),
+                   kin.neck_offset_m, q.neck_yaw_rad, q.neck_pitch_rad)
+    _last_neck = (kin, q, frame)
+    return frame
+
+
 def _chain(kin: Kinematics, q: GazeAngles, upto: str, eye: str = "left") -> tuple[Mat3, Vec]:
     """Rotation and position of a link ('floor', 'spine', 'neck' or 'eye') after its joints."""
-    rot = _yaw_pitch(q.legs_yaw_rad, 0.0)
-    pos: Vec = (0.0, 0.0, 0.0)
     if upto == "floor":
+        return _yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0)
+    if upto not in ("neck", "eye"):
+        return _level(_yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0), kin.spine_offset_m,
+                      q.spine_yaw_rad, q.spine_pitch_rad)
+    rot, pos = _neck(kin, q)
+    if upto == "neck":
         return rot, pos
-    levels = [(kin.spine_offset_m, q.spine_yaw_rad, q.spine_pitch_rad)]
-    if upto in ("neck", "eye"):
-        levels.append((kin.neck_offset_m, q.neck_yaw_rad, q.neck_pitch_rad))
-    if upto == "eye":
-        offset = kin.left_eye_offset_m if eye == "left" else kin.right_eye_offset_m
-        levels.append((offset, q.eye_yaw(eye), q.eye_pitch_rad))
-    for offset, yaw, pitch in levels:
-        d = _apply(rot, offset)
-        pos = (pos[0] + d[0], pos[1] + d[1], pos[2] + d[2])
-        rot = _mul(rot, _yaw_pitch(yaw, pitch))
-    return rot, pos
+    offset = kin.left_eye_offset_m if eye == "left" else kin.right_eye_offset_m
+    return _level(rot, pos, offset, q.eye_yaw(eye), q.eye_pitch_rad)
 
 
 def _camera_frame(kin: Kinematics, cam: Camera, q: GazeAngles) -> tuple[Mat3, Vec]:
