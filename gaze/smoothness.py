@@ -15,7 +15,7 @@ the JointsMsg of a log), for the ``smoothness`` section of ``summary.json``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -97,6 +97,8 @@ class SmoothnessMeter:
         self._rev = {j: _Reversals(reversal_min_rad) for j in self.joints}
         self._names: tuple[str, ...] | None = None
         self._index: list[tuple[str, int]] = []
+        # per joint in the readings: its period-2 and reversal meters' add, and its index
+        self._meters: list[tuple[Callable[[float], None], Callable[[float], None], int]] = []
 
     def add(self, stamp_s: float, names: Sequence[str], positions_rad: Sequence[float],
             commands_rad: Sequence[float] | None = None) -> None:
@@ -107,6 +109,7 @@ class SmoothnessMeter:
         if self._names != tuple(names):
             self._names = tuple(names)
             self._index = [(j, self._names.index(j)) for j in self.joints if j in self._names]
+            self._meters = [(self._p2[j].add, self._rev[j].add, k) for j, k in self._index]
         if not self.cycles:
             self.first_s = stamp_s
         elif stamp_s - self.last_s > 1.5 * self.period_s:
@@ -116,10 +119,13 @@ class SmoothnessMeter:
             self.span_s += stamp_s - self.last_s
         self.last_s = stamp_s
         self.cycles += 1
-        for name, k in self._index:
-            self._p2[name].add(float(positions_rad[k]))
-            if commands_rad is not None:
-                self._rev[name].add(float(commands_rad[k]))
+        if commands_rad is None:
+            for p2, _, k in self._meters:
+                p2(float(positions_rad[k]))
+        else:
+            for p2, rev, k in self._meters:
+                p2(float(positions_rad[k]))
+                rev(float(commands_rad[k]))
 
     def result(self) -> dict:
         span = self.span_s

@@ -65,24 +65,27 @@ class SafetyLayer:
             raise ValueError(f"command must have {self.table.size} targets and compliances")
         targets = []
         refused = False
-        for k, want in enumerate(request.targets_rad):
-            prev = last.targets_rad[k]
-            if not math.isfinite(want):
+        clamped = limited = 0
+        isfinite = math.isfinite
+        for want, prev, lo, hi, step in zip(request.targets_rad, last.targets_rad,
+                                            self.table.min_rad, self.table.max_rad,
+                                            self.max_step_rad):
+            if not isfinite(want):
                 refused = True
                 targets.append(prev)
                 continue
-            lo, hi = self.table.min_rad[k], self.table.max_rad[k]
             if want < lo or want > hi:
-                self.counts.position_clamped += 1
+                clamped += 1
                 want = min(max(want, lo), hi)
-            step = self.max_step_rad[k]
             if want > prev + step:
                 want = prev + step
-                self.counts.speed_limited += 1
+                limited += 1
             elif want < prev - step:
                 want = prev - step
-                self.counts.speed_limited += 1
+                limited += 1
             targets.append(want)
+        self.counts.position_clamped += clamped
+        self.counts.speed_limited += limited
         comps = []
         for want, prev in zip(request.compliance, last.compliance):
             if not math.isfinite(want):
