@@ -117,9 +117,21 @@ def _yaw_pitch(yaw: float, pitch: float) -> Mat3:
 
 def _level(rot: Mat3, pos: Vec, offset: Sequence[float], yaw: float, pitch: float
            ) -> tuple[Mat3, Vec]:
-    """The frame of a link at ``offset`` in the frame ``rot``, ``pos``, after its joints."""
-    d = _apply(rot, offset)
-    return _mul(rot, _yaw_pitch(yaw, pitch)), (pos[0] + d[0], pos[1] + d[1], pos[2] + d[2])
+    """The frame of a link at ``offset`` in the frame ``rot``, ``pos``, after its joints:
+    ``_mul(rot, _yaw_pitch(yaw, pitch))`` and ``pos + _apply(rot, offset)`` written out, the
+    same products and sums in the same order (every camera pose of every cycle runs this)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = rot
+    ox, oy, oz = offset
+    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    b0, b1, b2, b3, b4, b5, b6, b8 = cy * cp, -sy, cy * sp, sy * cp, cy, sy * sp, -sp, cp
+    b7 = 0.0
+    return (
+        (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+         a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+         a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8),
+        (pos[0] + (a0 * ox + a1 * oy + a2 * oz), pos[1] + (a3 * ox + a4 * oy + a5 * oz),
+         pos[2] + (a6 * ox + a7 * oy + a8 * oz)),
+    )
 
 
 # the neck frame of the angles last asked about: within a cycle the gaze step (its camera's
