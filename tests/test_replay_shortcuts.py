@@ -1,24 +1,17 @@
-"""The replay's shortcuts against the straightforward computations they stand for: the
-chunk parser, the camera images read without their JSON, rays of a pinhole camera in
-floats, a frame's view from its pose, the camera turn's kept inverse, the batched sink."""
+"""The replay's shortcuts against the straightforward computations they stand for: rays of
+a pinhole camera in floats, a frame's view from its pose, the camera turn's kept inverse,
+the face's range, the batched sink; and a log read as the writer wrote it."""
 
 from __future__ import annotations
 
-import base64
-import io
-import json
-import struct
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.data_stream import ReadDataStream
-from mcap.reader import breakup_chunk
-from mcap.records import Chunk
 
-from app.logs.messages import JointsMsg, decode
-from app.logs.reader import LogReader, _chunk_records, _decode, _parses_as_json
+from app.logs.messages import JointsMsg
+from app.logs.reader import LogReader
 from app.logs.writer import LogWriter
 from app.runtime.sinks import QueuedSink, Sinks
 from attention.visibility import camera_view, pose_view
@@ -30,17 +23,6 @@ from perception.face_measurement import CameraTurn, rotation_homography
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _chunks(path: Path) -> list[Chunk]:
-    reader = LogReader(path)
-    out = []
-    with open(path, "rb") as f:
-        for unit in reader._units:
-            f.seek(unit.offset + 1)
-            (length,) = struct.unpack("<Q", f.read(8))
-            out.append(Chunk.read(ReadDataStream(io.BytesIO(f.read(length)))))
-    return out
-
-
 @pytest.fixture(scope="module")
 def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("log") / "run.mcap"
@@ -50,70 +32,6 @@ def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
             log.image("wide", 0.04 * i, rng.integers(0, 255, (48, 64, 3), dtype=np.uint8))
             log.joints(0.04 * i, ["eye_yaw", "neck_yaw"], [0.01 * i, -0.02 * i])
     return path
-
-
-def test_chunk_records_are_mcaps(small_log: Path) -> None:
-    chunks = _chunks(small_log)
-    assert chunks
-    for chunk in chunks:
-        assert _chunk_records(chunk, validate_crc=True) == breakup_chunk(chunk, True)
-
-
-def test_a_chunk_that_does_not_fit_its_bytes_reads_as_mcap_reads_it(small_log: Path) -> None:
-    chunk = _chunks(small_log)[0]
-    raw = breakup_chunk(chunk)
-    assert raw
-    for cut in (5, 30, 200):  # the records' bytes cut short, uncompressed
-        from mcap.stream_reader import get_chunk_data_stream
-
-        stream, size = get_chunk_data_stream(chunk)
-        short = Chunk(chunk.message_start_time, chunk.message_end_time, size - cut, 0, "",
-                      stream.read(size)[:size - cut])
-        try:
-            expected = breakup_chunk(short)
-        except Exception as exc:  # mcap's error must come out the same
-            with pytest.raises(type(exc)):
-                _chunk_records(short)
-        else:
-            assert _chunk_records(short) == expected
-
-
-def _image_json(b64: str, **extra: object) -> bytes:
-    body = {"timestamp": {"sec": 1, "nsec": 5}, "frame_id": "wide", "data": b64,
-            "format": "jpeg", **extra}
-    return json.dumps(body, separators=(",", ":")).encode()
-
-
-@pytest.mark.parametrize("data", [
-    _image_json(base64.b64encode(bytes(range(256)) * 3).decode()),
-    _image_json(base64.b64encode(b"ab").decode()),  # padded
-    _image_json(""),
-    _image_json("QUJD\nREVG"),  # not strict base64: the JSON path
-    _image_json("QUJ/"),
-    _image_json("QUJ/").replace(b"/", b"\\/"),  # an escape: the JSON path
-    _image_json("QUJD", extra=1),  # another layout
-    json.dumps({"timestamp": {"sec": 1, "nsec": 5}, "frame_id": "wide", "data": "QUJD",
-                "format": "jpeg"}).encode(),  # spaces
-])
-def test_images_decode_as_their_json_says(data: bytes) -> None:
-    expected = decode("foxglove.CompressedImage", json.loads(data), decode_images=False)
-    got = _decode("foxglove.CompressedImage", data, decode_images=False)
-    assert got.jpeg.tobytes() == expected.jpeg.tobytes()
-    assert got.jpeg.dtype == expected.jpeg.dtype
-    assert _parses_as_json(data)
-
-
-@pytest.mark.parametrize("data", [
-    _image_json("QUJD").replace(b"QUJD", b"QU\x01D"),  # a control character
-    _image_json("QUJD").replace(b"QUJD", b'QU"D'),
-    _image_json("QUJD").replace(b'"sec":1', b'"sec":01'),  # not a JSON number
-    _image_json("QUJD")[:-1],
-])
-def test_a_bad_image_message_fails_as_json_fails(data: bytes) -> None:
-    with pytest.raises(ValueError):
-        json.loads(data)
-    with pytest.raises(ValueError):
-        _parses_as_json(data)
 
 
 def test_the_log_reads_as_mcap_and_json_read_it(small_log: Path) -> None:
@@ -207,22 +125,6 @@ def test_sinks_give_each_record_to_the_sinks_that_take_it() -> None:
     assert every.got == [record, "text"] * 2 and joints.got == [record] * 2
     assert sinks.wants(JointsMsg) and sinks.wants(str)
     assert not Sinks([joints]).wants(str)  # type: ignore[list-item]
-
-
-def test_message_indexes_read_as_mcap_reads_them() -> None:
-    from mcap.records import MessageIndex
-
-    from app.logs.reader import _message_index
-
-    whole = struct.pack("<HI", 3, 32) + struct.pack("<QQQQ", 5, 0, 9, 120)
-    for body in (whole, whole[:-16] + b"\x00" * 3, struct.pack("<HI", 3, 0), whole[:4]):
-        try:
-            expected = MessageIndex.read(ReadDataStream(io.BytesIO(body)))
-        except Exception as exc:
-            with pytest.raises(type(exc)):
-                _message_index(body, ReadDataStream(io.BytesIO(body)))
-        else:
-            assert _message_index(body, ReadDataStream(io.BytesIO(body))) == expected
 
 
 def test_face_range_is_the_clipped_array_formula(cfg: RobotConfig) -> None:

@@ -8,11 +8,9 @@ the first damage, saying where it was, instead of raising.
 
 from __future__ import annotations
 
-import binascii
 import heapq
 import io
 import json
-import re
 import struct
 import zlib
 from collections.abc import Iterator
@@ -20,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import breakup_chunk
@@ -34,9 +31,8 @@ from mcap.records import (
     Metadata,
     Schema,
 )
-from mcap.stream_reader import get_chunk_data_stream
 
-from app.logs.messages import NS_PER_S, EncodedImage, decode
+from app.logs.messages import NS_PER_S, decode
 from app.logs.writer import (
     CONFIG_METADATA,
     MAGIC,
@@ -45,108 +41,11 @@ from app.logs.writer import (
 )
 
 _KNOWN_OPCODES = {int(op) for op in Opcode}
-_RECORD_HEAD = struct.Struct("<BQ")
-_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-_INDEX_HEAD = struct.Struct("<HI")  # a message index's channel id, its entries' length
-_INDEX_ENTRY = struct.Struct("<QQ")  # log time, offset in the chunk
-
-
-def _chunk_records(chunk: Chunk, validate_crc: bool = False) -> list:
-    """``mcap.reader.breakup_chunk``'s records (schemas, channels, messages) of a chunk, the
-    messages parsed straight from its bytes: the replay reads every chunk twice (scan, then
-    replay), and mcap's field-by-field stream reads cost more than the JSON. A chunk whose
-    records do not fit its bytes is left to mcap, so damage reads as before."""
-    stream, size = get_chunk_data_stream(chunk, validate_crc=validate_crc)
-    data = stream.read(size)
-    records: list = []
-    pos = 0
-    while pos < size:
-        if pos + 9 > size:
-            return breakup_chunk(chunk, validate_crc=validate_crc)
-        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
-        start = pos + 9
-        pos = start + length
-        if pos > size:
-            return breakup_chunk(chunk, validate_crc=validate_crc)
-        if opcode == Opcode.MESSAGE:
-            if length < 22:
-                return breakup_chunk(chunk, validate_crc=validate_crc)
-            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, start)
-            records.append(Message(channel_id=channel_id, log_time=log_time,
-                                   data=data[start + 22:pos], publish_time=publish_time,
-                                   sequence=sequence))
-        elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
-            body = ReadDataStream(io.BytesIO(data[start:pos]))
-            try:
-                records.append((Channel if opcode == Opcode.CHANNEL else Schema).read(body))
-            except Exception:  # damaged: mcap's own error, from mcap
-                return breakup_chunk(chunk, validate_crc=validate_crc)
-            if body.count != length:  # mcap reads the fields, not the length: let it
-                return breakup_chunk(chunk, validate_crc=validate_crc)
-    return records
-
-
-# a camera image as the writer lays it out; its base64 then runs to _IMAGE_TAIL
-_IMAGE_HEAD = re.compile(rb'\{"timestamp":\{"sec":(?:0|[1-9][0-9]*),"nsec":(?:0|[1-9][0-9]*)\},'
-                         rb'"frame_id":"[A-Za-z0-9_.-]*","data":"')
-_IMAGE_TAIL = b'","format":"jpeg"}'
 
 
 def _decode(schema_name: str, data: bytes, decode_images: bool = True) -> Any:
     """Decodes one JSON message into the payload its schema promises (raises on bad data)."""
-    if schema_name == "foxglove.CompressedImage":
-        jpeg = _writer_jpeg(data)
-        if jpeg is not None:
-            encoded = EncodedImage(np.frombuffer(jpeg, dtype=np.uint8))
-            return encoded.decode() if decode_images else encoded
     return decode(schema_name, json.loads(data), decode_images)
-
-
-_BASE64_ALPHABET = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/="
-
-
-def _image_base64(data: bytes) -> tuple[int, int] | None:
-    """Where the base64 of a camera image laid out as the writer writes it lies in ``data``
-    (start, end); None for any other layout."""
-    head = _IMAGE_HEAD.match(data)
-    if head is None or not data.endswith(_IMAGE_TAIL):
-        return None
-    start, end = head.end(), len(data) - len(_IMAGE_TAIL)
-    return None if end < start else (start, end)
-
-
-def _parses_as_json(data: bytes) -> bool:
-    """Whether ``json.loads(data)`` succeeds, without parsing a writer's camera image (its
-    base64 only of the alphabet: a string with no quote or escape in it); raises as
-    ``json.loads`` does for anything else that does not parse."""
-    where = _image_base64(data)
-    if where is None or data[where[0]:where[1]].translate(None, _BASE64_ALPHABET):
-        json.loads(data)
-    return True
-
-
-def _writer_jpeg(data: bytes) -> bytes | None:
-    """The JPEG of a camera image laid out as the writer writes it, without parsing its JSON
-    (most of a log's bytes are these images' base64); None for any other layout. Exactly
-    what the JSON says: the base64 must be strict (only its alphabet, so no quote or escape
-    in it, and well padded) and then decodes as ``decode`` decodes it."""
-    where = _image_base64(data)
-    if where is None:
-        return None
-    try:
-        return binascii.a2b_base64(memoryview(data)[where[0]:where[1]], strict_mode=True)
-    except binascii.Error:
-        return None
-
-
-def _message_index(body: bytes, stream: ReadDataStream) -> MessageIndex:
-    """``MessageIndex.read(stream)`` of a message index record's ``body``, its (time, offset)
-    pairs unpacked at once when they fill the body as they should (else mcap reads it)."""
-    if len(body) >= 6:
-        channel_id, records_length = _INDEX_HEAD.unpack_from(body)
-        if records_length % 16 == 0 and records_length == len(body) - 6:
-            return MessageIndex(channel_id, list(_INDEX_ENTRY.iter_unpack(body[6:])))
-    return MessageIndex.read(stream)
 
 
 @dataclass(frozen=True)
@@ -247,13 +146,13 @@ class LogReader:
             chunk = Chunk.read(stream)
             if chunk.uncompressed_crc == 0:
                 raise ValueError("chunk without CRC")
-            messages = self._accept(_chunk_records(chunk, validate_crc=True))
+            messages = self._accept(breakup_chunk(chunk, validate_crc=True))
             self._chunk = (chunk.message_start_time, chunk.message_end_time,
                            chunk.uncompressed_size, {m.channel_id for m in messages})
             if messages:
                 self._units.append(_Unit(offset, chunk.message_start_time, None))
         elif opcode == Opcode.MESSAGE_INDEX:
-            self._check_index(_message_index(body, stream), length)
+            self._check_index(MessageIndex.read(stream), length)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
             record = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}.get(
                 Opcode(opcode), lambda s: Message.read(s, length))(stream)
@@ -309,7 +208,7 @@ class LogReader:
                 if channel is None:
                     raise ValueError(f"message on unknown channel {record.channel_id}")
                 if channel.message_encoding == "json":  # the view's protobuf: not replayed
-                    _parses_as_json(record.data)  # CRCs guard the bytes; images decode on replay
+                    json.loads(record.data)  # CRCs guard the bytes; images decode on replay
                 messages.append(record)
         self.channels.update(staged)
         if messages:
@@ -324,7 +223,7 @@ class LogReader:
         f.seek(unit.offset + 1)
         (length,) = struct.unpack("<Q", f.read(8))
         chunk = Chunk.read(ReadDataStream(io.BytesIO(f.read(length))))
-        return [r for r in _chunk_records(chunk) if isinstance(r, Message)]
+        return [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
 
     def __iter__(self) -> Iterator[LogMessage]:
         """Yields the intact messages merged by log time (file order among equal times)."""
