@@ -498,7 +498,9 @@ def lockstep_loop(table: ActuatorTable, ids: dict[str, int], cycles: int = 120):
         return command(table, **targets)
 
     with DxlBusEmulator(ids.values(), clock=clock) as bus:
-        dxl = DynamixelLink(table, make_board(bus.port), NAMES)
+        # the SDK waits in real time: up to 1 s, so that a machine busy with other work (a
+        # bus thread not scheduled for a quarter second) retries no read of this lockstep
+        dxl = DynamixelLink(table, make_board(bus.port, timeout_s=1.0), NAMES)
         loop = ControlLoop(dxl, table, clock, PERIOD, controller)
         stats = loop.run(cycles=cycles)  # then back to neutral, on the same clock
         end = (bus.position(ids["spine_yaw"]), clock.now())
