@@ -104,7 +104,8 @@ class _Batch(list):
 class QueuedSink:
     """Runs ``sink`` on a thread of its own: ``put`` only enqueues. ``drop_when_full``: a
     full queue drops the record (counted in ``dropped``) instead of waiting, for live use.
-    An error of the sink is raised again by ``close`` (and ``put`` after it), never lost.
+    An error of the sink is raised again by ``close``, never lost (the sink takes nothing
+    after it).
     ``batch`` > 1 (offline, for a sink nobody watches as it goes, e.g. the timelines):
     records go to the thread ``batch`` at a time (the rest at ``close``), which saves the
     producer a thread wake-up per record; nothing is lost or reordered."""
