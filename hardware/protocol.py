@@ -48,10 +48,13 @@ def crc16(data: bytes) -> int:
 
 def encode_frame(frame_type: int, seq: int, payload: bytes) -> bytes:
     """One frame around ``payload``."""
-    if len(payload) > MAX_PAYLOAD:
-        raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
-    body = struct.pack("<HBB", len(payload) + 2, frame_type, seq & 0xFF) + payload
-    return SYNC + body + struct.pack("<H", crc16(body))
+    _check_payload(len(payload))
+    return _frame(struct.pack("<HBB", len(payload) + 2, frame_type, seq & 0xFF) + payload)
+
+
+def _check_payload(size: int) -> None:
+    if size > MAX_PAYLOAD:
+        raise ValueError(f"payload of {size} bytes exceeds {MAX_PAYLOAD}")
 
 
 def frame_size(payload_len: int) -> int:
@@ -89,7 +92,8 @@ def _record(head: str, item: str, n: int) -> struct.Struct:
 
 
 def _frame(body: bytes) -> bytes:
-    return SYNC + body + _CRC.pack(binascii.crc_hqx(body, 0xFFFF))
+    """The frame of ``body`` (length, type, seq and payload): sync, body, its CRC."""
+    return SYNC + body + _CRC.pack(crc16(body))
 
 
 def encode_command(seq: int, cmd: JointCommand) -> bytes:
@@ -138,38 +142,20 @@ def encode_status(
     """A status frame: board flags u8, echoed command seq u8, count u8, then per actuator
     position i16, flags u8, temperature u8 (deg C) and load i8 (percent of maximum torque)."""
     n = len(positions_rad)
-    if not len(flags) == len(temperature_c) == len(load) == n:  # as many items as the shortest
-        return _encode_status_items(seq, echo_seq, board_flags, positions_rad, flags,
-                                    temperature_c, load)
-    items: list[int] = [0] * (4 * n)
+    k = min(n, len(flags), len(temperature_c), len(load))
+    if k < n:  # a series shorter than the positions: as many items as the shortest has
+        positions_rad, flags, temperature_c, load = (
+            v[:k] for v in (positions_rad, flags, temperature_c, load))
+    items: list[int] = [0] * (4 * k)
     items[0::4] = _positions(positions_rad)
     items[1::4] = [int(flag) & 0xFF for flag in flags]
     items[2::4] = _clamped_rounds(temperature_c, 1.0, 0, 255)
     items[3::4] = _clamped_rounds(load, 100.0, -100, 100)
-    body = _record("HBBBBB", "hBBb", n).pack(status_payload_size(n) + 2, TYPE_STATUS,
-                                             seq & 0xFF, board_flags & 0xFF, echo_seq & 0xFF,
-                                             n, *items)
+    size = status_payload_size(k)
+    _check_payload(size)
+    body = _record("HBBBBB", "hBBb", k).pack(size + 2, TYPE_STATUS, seq & 0xFF,
+                                             board_flags & 0xFF, echo_seq & 0xFF, n, *items)
     return _frame(body)
-
-
-def _encode_status_items(
-    seq: int,
-    echo_seq: int,
-    board_flags: int,
-    positions_rad: Sequence[float],
-    flags: Sequence[int],
-    temperature_c: Sequence[float],
-    load: Sequence[float],
-) -> bytes:
-    """``encode_status`` item by item: series of unequal lengths give the shortest's items."""
-    n = len(positions_rad)
-    parts = [struct.pack("<BBB", board_flags & 0xFF, echo_seq & 0xFF, n)]
-    for pos, flag, temp, ld in zip(positions_rad, flags, temperature_c, load):
-        parts.append(_STATUS_ITEM.pack(
-            _position(pos), int(flag) & 0xFF, max(0, min(255, round(temp))),
-            max(-100, min(100, round(ld * 100.0))),
-        ))
-    return encode_frame(TYPE_STATUS, seq, b"".join(parts))
 
 
 def status_payload_size(n: int) -> int:

@@ -14,6 +14,7 @@ from hardware.joints import ActuatorFlag, BoardFlag, JointCommand, JointStatus
 from hardware.protocol import (
     COMMAND_FLAG_RELAX,
     COMPLIANCE_STEPS,
+    MAX_PAYLOAD,
     POSITION_UNIT_RAD,
     TYPE_COMMAND,
     TYPE_STATUS,
@@ -21,6 +22,7 @@ from hardware.protocol import (
     encode_command,
     encode_frame,
     encode_status,
+    frame_size,
     status_payload_size,
 )
 
@@ -88,6 +90,17 @@ def test_status_is_the_field_by_field_frame_and_decodes_the_same(seq, echo, boar
 def test_status_of_unequal_series_keeps_the_shortest_items() -> None:
     args = (1, 2, 0, [0.1, 0.2, 0.3], [0, 16], [35.0, 36.0, 37.0], [0.1, 0.2, 0.3])
     assert encode_status(*args) == status_by_field(*args)
+
+
+def test_a_status_over_the_payload_limit_is_refused_as_the_frame_was() -> None:
+    n = (MAX_PAYLOAD - 3) // 5 + 1  # one actuator too many for a frame
+    args = (1, 1, 0, [0.0] * n, [0] * n, [35.0] * n, [0.0] * n)
+    with pytest.raises(ValueError, match="exceeds"):
+        encode_status(*args)
+    with pytest.raises(ValueError, match="exceeds"):
+        status_by_field(*args)
+    assert len(encode_status(1, 1, 0, *([x] * (n - 1) for x in (0.0, 0, 35.0, 0.0)))) \
+        == frame_size(status_payload_size(n - 1))
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
