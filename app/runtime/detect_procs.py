@@ -59,22 +59,17 @@ class Motion:
         self._gaze = GazeController(cfg)
         self.history = JointHistory(span_s=span_s)
         self._turns = {c.name: CameraTurn(CameraModel.from_config(c)) for c in cfg.cameras}
-        self._cameras = {c.name: c for c in cfg.cameras}
 
-    def joints(self, stamp_s: float, readings: dict[str, float]) -> GazeAngles | None:
-        """A joint reading, as ``Agent.joints`` gives it to the pipeline; the gaze angles
-        (None: not every gaze actuator read), which the pipeline may take as they are."""
+    def joints(self, stamp_s: float, readings: dict[str, float]) -> None:
+        """A joint reading, as ``Agent.joints`` gives it to the pipeline."""
         if all(a in readings for a in self._gaze.actuators):
-            angles = self._gaze.angles_of(readings)
-            self.history.add(stamp_s, angles)
-            return angles
-        return None
+            self.history.add(stamp_s, self._gaze.angles_of(readings))
 
     def homography(self, camera: str, stamp_s: float) -> np.ndarray | None:
         """The homography of ``camera``'s rotation since its last frame (None at its first),
         as ``FacePerception.measurements`` finds it."""
         angles: GazeAngles = self.history.at(stamp_s)
-        rotation = camera_pose(self.cfg.kinematics, self._cameras[camera], angles).rotation
+        rotation = camera_pose(self.cfg.kinematics, self.cfg.camera(camera), angles).rotation
         return self._turns[camera].step(rotation)
 
 

@@ -9,7 +9,6 @@ time, for watching the replay in the live view."""
 from __future__ import annotations
 
 import heapq
-from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import ExitStack
 from pathlib import Path
@@ -120,20 +119,14 @@ def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int =
               ) -> Iterator[tuple[Any, Result | None]]:
     """As ``detected``, on processes that also score the mouths (the camera's rotation from
     the joints read so far, as the pipeline will have them) and analyse the audio blocks
-    (their result in place of the detections) and give the gaze angles of the joints they
-    read (``Motion.joints``: in place of the detections, None without every gaze actuator);
-    images are not decoded here (an empty array stands for them). ``lookahead``: about
-    1.2 s of log, cheap with JPEGs held, so that a worker the machine holds back does not
-    stall the others."""
+    (their result in place of the detections); images are not decoded here (an empty array
+    stands for them). ``lookahead``: about 1.2 s of log, cheap with JPEGs held, so that a
+    worker the machine holds back does not stall the others."""
     from app.logs.writer import LogMessage
-
-    angles: deque[GazeAngles | None] = deque()  # of the joints read ahead, in their order
 
     def submit(msg: LogMessage):
         if isinstance(msg.payload, JointsMsg):
-            angles.append(motion.joints(msg.stamp_s, dict(zip(msg.payload.names,
-                                                              msg.payload.positions_rad))))
-            return None
+            motion.joints(msg.stamp_s, dict(zip(msg.payload.names, msg.payload.positions_rad)))
         if msg.topic == "/audio":
             return procs.audio(msg.payload)
         if not msg.topic.startswith("/camera/") or not msg.topic.endswith("/image"):
@@ -144,7 +137,7 @@ def processed(reader, procs: DetectorProcesses, motion: Motion, lookahead: int =
 
     for msg, fut in ahead(reader.messages(decode_images=False), submit, lookahead):
         if fut is None:
-            yield msg, (angles.popleft() if isinstance(msg.payload, JointsMsg) else None)
+            yield msg, None
             continue
         if msg.topic == "/audio":
             yield msg, fut.result()
@@ -204,11 +197,8 @@ def feed_log(agent: Agent, reader, workers: int = 2,
             agent.step(msg.stamp_s)
             end = max(end, msg.stamp_s)
             if isinstance(msg.payload, JointsMsg):
-                if isinstance(dets, GazeAngles) and agent.drive is None:
-                    agent.pipeline.joints(msg.stamp_s, dets)  # as Agent.joints finds them
-                else:
-                    agent.joints(msg.stamp_s, dict(zip(msg.payload.names,
-                                                       msg.payload.positions_rad)))
+                agent.joints(msg.stamp_s, dict(zip(msg.payload.names,
+                                                   msg.payload.positions_rad)))
                 agent.sinks.put(msg.payload)  # the recorded joints, e.g. for the live view
                 if joints is not None:
                     joints(msg.payload)
