@@ -54,21 +54,10 @@ class MotionModel:
         v = initial_speed_sigma_m_s**2
         self.initial_velocity_cov = np.diag([v, v, v * VERTICAL_NOISE_FRACTION**2])
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-        # the last step asked for, coasting or not, and its matrices: every track of a
-        # batch or a decision asks for the same step (the cache gives the same for it)
-        self._last: dict[bool, tuple[float, tuple[np.ndarray, np.ndarray] | None]] = {
-            False: (math.nan, None), True: (math.nan, None)}
 
     def matrices(self, dt_s: float, coasting: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Transition F and process noise Q over ``dt_s`` (read-only: shared by the cache);
         ``coasting``: of a track unseen for a while (``coast_transition``)."""
-        last_dt, last = self._last[coasting]
-        if last_dt == dt_s and last is not None:
-            return last
-        self._last[bool(coasting)] = (dt_s, found := self._matrices(dt_s, coasting))
-        return found
-
-    def _matrices(self, dt_s: float, coasting: bool) -> tuple[np.ndarray, np.ndarray]:
         key = (round(dt_s, 6), coasting)
         hit = self._cache.get(key)
         if hit is not None:
@@ -81,9 +70,6 @@ class MotionModel:
         q.flags.writeable = False
         if len(self._cache) > 512:
             self._cache.clear()
-            # (a step remembered may have been served another step's matrices of its key,
-            # which the cache no longer gives)
-            self._last = {False: (math.nan, None), True: (math.nan, None)}
         self._cache[key] = (f, q)
         return f, q
 

@@ -134,26 +134,6 @@ def _level(rot: Mat3, pos: Vec, offset: Sequence[float], yaw: float, pitch: floa
     )
 
 
-# the neck frame of the angles last asked about: within a cycle the gaze step (its camera's
-# error, both eyes' vergence) and the simulated cameras ask for the same GazeAngles object
-_last_neck: tuple[Kinematics | None, GazeAngles | None, tuple[Mat3, Vec]] = (
-    None, None, ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
-
-
-def _neck(kin: Kinematics, q: GazeAngles) -> tuple[Mat3, Vec]:
-    """Rotation and position of the neck link after its joints (the same objects, frozen,
-    give the same frame: it is kept for them)."""
-    global _last_neck
-    last = _last_neck
-    if last[1] is q and last[0] is kin:
-        return last[2]
-    frame = _level(*_level(_yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0),
-                           kin.spine_offset_m, q.spine_yaw_rad, q.spine_pitch_rad),
-                   kin.neck_offset_m, q.neck_yaw_rad, q.neck_pitch_rad)
-    _last_neck = (kin, q, frame)
-    return frame
-
-
 def _chain(kin: Kinematics, q: GazeAngles, upto: str, eye: str = "left") -> tuple[Mat3, Vec]:
     """Rotation and position of a link ('floor', 'spine', 'neck' or 'eye') after its joints."""
     if upto == "floor":
@@ -161,7 +141,9 @@ def _chain(kin: Kinematics, q: GazeAngles, upto: str, eye: str = "left") -> tupl
     if upto not in ("neck", "eye"):
         return _level(_yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0), kin.spine_offset_m,
                       q.spine_yaw_rad, q.spine_pitch_rad)
-    rot, pos = _neck(kin, q)
+    rot, pos = _level(*_level(_yaw_pitch(q.legs_yaw_rad, 0.0), (0.0, 0.0, 0.0),
+                              kin.spine_offset_m, q.spine_yaw_rad, q.spine_pitch_rad),
+                      kin.neck_offset_m, q.neck_yaw_rad, q.neck_pitch_rad)
     if upto == "neck":
         return rot, pos
     offset = kin.left_eye_offset_m if eye == "left" else kin.right_eye_offset_m

@@ -108,26 +108,6 @@ def test_inverse_is_numpys() -> None:
                                   equal_nan=True)
 
 
-def test_the_last_step_remembered_is_the_cache_s() -> None:
-    from attention.track import MotionModel
-    rng = np.random.default_rng(2)
-    remembered, cached = MotionModel(1.0, 0.5), MotionModel(1.0, 0.5)
-    last = {False: 0.1, True: 0.1}
-    # steps that share the cache's keys (a few 1e-9 apart), each motion's often repeated
-    # after the other's, and enough of them to clear the cache
-    for _ in range(20000):
-        coasting = bool(rng.random() < 0.5)
-        pick = rng.random()
-        if pick < 0.5:  # a step of a few (each of several floats), or any one
-            base = 0.04 * int(rng.integers(1, 6)) if pick < 0.4 else float(rng.uniform(0, 1))
-            last[coasting] = base + float(rng.choice([0.0, 1e-9, 2e-9]))
-        dt = last[coasting]
-        f, q = remembered.matrices(dt, coasting)
-        cached._last = {False: (math.nan, None), True: (math.nan, None)}  # no memory
-        g, r = cached.matrices(dt, coasting)
-        assert f.tolist() == g.tolist() and q.tolist() == r.tolist()
-
-
 def test_face_models_are_the_entrywise_ones() -> None:
     from attention.measurement_models import face_hx, face_hx_floats, face_jacobian
     rng = np.random.default_rng(6)

@@ -1,5 +1,5 @@
-"""The chain's frames, with the neck frame kept for the angles last asked about, are exactly
-those of the level-by-level code they replaced, whatever order the links are asked in."""
+"""The chain's frames, each link's written out in one function, are exactly those of the
+level-by-level code they replaced, whatever order the links are asked in."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def test_frames_match_the_level_by_level_chain(seed: int) -> None:
     q = random_angles(rng)
     for _ in range(200):
         if rng.random() < 0.4:
-            q = random_angles(rng)  # else the same angles again: the kept neck frame
+            q = random_angles(rng)  # else the same angles again
         kin = rng.choice(kins)
         upto, eye = rng.choice(links)
         assert K._chain(kin, q, upto, eye) == chain_by_level(kin, q, upto, eye)
