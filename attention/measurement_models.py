@@ -79,16 +79,11 @@ def cone_angle(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[f
     return math.asin(max(-1.0, min(1.0, u)))
 
 
-def cone_gradient(x: Sequence[float], origin_m: Sequence[float], axis_m: Sequence[float]
-                  ) -> tuple[float, float, float]:
-    """``cone_jacobian``'s position entries (its velocity ones are zero)."""
-    return cone_angle_gradient(x, origin_m, axis_m)[1]
-
-
 def cone_angle_gradient(x: Sequence[float], origin_m: Sequence[float],
                         axis_m: Sequence[float]
                         ) -> tuple[float, tuple[float, float, float]]:
-    """``cone_angle`` and ``cone_gradient`` at once (the offset and its length made once)."""
+    """``cone_angle`` and ``cone_jacobian``'s position entries (its velocity ones are zero) at
+    once, the offset and its length made once."""
     px, py, pz = _position(x)
     d = (px - origin_m[0], py - origin_m[1], pz - origin_m[2])
     r = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
@@ -105,7 +100,7 @@ def cone_angle_gradient(x: Sequence[float], origin_m: Sequence[float],
 def cone_jacobian(x: np.ndarray, origin_m: Sequence[float], axis_m: Sequence[float]
                   ) -> np.ndarray:
     """d(cone angle)/d(state), 1x6: (axis / r - (d . axis) d / r^3) / sqrt(1 - u^2)."""
-    return np.array([(*cone_gradient(x, origin_m, axis_m), 0.0, 0.0, 0.0)])
+    return np.array([(*cone_angle_gradient(x, origin_m, axis_m)[1], 0.0, 0.0, 0.0)])
 
 
 def range_xy_hx(x: np.ndarray, origin_m: Sequence[float]) -> np.ndarray:

@@ -63,7 +63,6 @@ def test_cone_models_are_the_entrywise_ones() -> None:
     from attention.measurement_models import (
         cone_angle,
         cone_angle_gradient,
-        cone_gradient,
         cone_hx,
         cone_jacobian,
         range_xy_hx,
@@ -83,7 +82,6 @@ def test_cone_models_are_the_entrywise_ones() -> None:
         assert cone_hx(x, origin, axis).tolist() == [angle]
         want = _cone_jacobian_reference(x, origin, axis)
         assert cone_jacobian(x, origin, axis).tolist() == want.tolist()
-        assert list(cone_gradient(x, origin, axis)) == want[0, :3].tolist()
         both = cone_angle_gradient(x, origin, axis)
         assert both[0] == angle and list(both[1]) == want[0, :3].tolist()
         dx, dy = x[0] - origin[0], x[1] - origin[1]
