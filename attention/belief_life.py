@@ -110,7 +110,7 @@ class LifeCycleSteps(VoiceSteps):
         best.kf.x, best.kf.P = new.kf.x.copy(), new.kf.P.copy()
         best.chances, best.misses, best.hit_batch = new.chances, 0, new.hit_batch
         best.last_seen_s = stamp_s
-        best.speaking_until_s = max(best.speaking_until_s, new.speaking_until_s)
+        self._carry_voice(new, best)
         if best.status == "lost":
             self.counts["found_again"] += 1
         best.status = "confirmed"

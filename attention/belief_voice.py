@@ -93,12 +93,19 @@ class VoiceSteps:
         if hypothesis.first_seen_s < face.first_seen_s:
             hypothesis.id, face.id = face.id, hypothesis.id
             face.first_seen_s = hypothesis.first_seen_s
-        face.voice_onset_s = min(face.voice_onset_s, hypothesis.voice_onset_s) \
-            if face.speaking_until_s >= hypothesis.voice_onset_s else hypothesis.voice_onset_s
-        face.last_voice_s = max(face.last_voice_s, hypothesis.last_voice_s)
-        face.speaking_until_s = max(face.speaking_until_s, hypothesis.speaking_until_s)
-        self.voices.merge(hypothesis.id, face.id)
+        self._carry_voice(hypothesis, face)
         self.counts["merged"] += 1
+
+    def _carry_voice(self, gone: Track, into: Track) -> None:
+        """``gone``'s speech goes over to ``into``, one person's two tracks: its run of speech
+        (a run of ``into`` still going on when ``gone``'s began is the same run) and its share
+        of the voice attribution. Without it the person would be speaking with no onset."""
+        if gone.last_voice_s > -math.inf:  # heard
+            into.voice_onset_s = min(into.voice_onset_s, gone.voice_onset_s) \
+                if into.speaking_until_s >= gone.voice_onset_s else gone.voice_onset_s
+            into.last_voice_s = max(into.last_voice_s, gone.last_voice_s)
+            into.speaking_until_s = max(into.speaking_until_s, gone.speaking_until_s)
+        self.voices.merge(gone.id, into.id)
 
     def _face_on_cone(self, hypothesis: Track, t_s: float) -> Track | None:
         """Of the visible face tracks within ``mirror_clearance_rad`` of the hypothesis'

@@ -781,3 +781,29 @@ def test_an_unseen_track_slows_down_instead_of_drifting_away() -> None:
     travelled = tr.kf.x[0] - AHEAD[0]
     assert COAST_AFTER_S * 0.5 < travelled < 0.5 * 2.0 * 0.75  # short of constant velocity
     assert abs(tr.kf.x[3]) < 0.5 * 0.25  # most of its speed is gone
+
+
+def test_a_speaker_taken_over_by_a_face_and_found_again_keeps_their_speech() -> None:
+    """A lost person speaks where no track is (an unseen-speaker hypothesis), then their face
+    takes the hypothesis over and it is found again as the old track: the old track goes on
+    with the speech, from its onset, and with the voice's attribution, not speaking with no
+    onset (which let the arbiter prefer anyone with one)."""
+    b, t = confirmed_at(AHEAD)
+    (p,) = b.persons(t)
+    for _ in range(SETTINGS.lost_misses + 3):
+        t += DT
+        miss(b, t)
+    moved = (AHEAD[0] - 0.3, AHEAD[1] - 1.15, AHEAD[2])
+    for _ in range(SETTINGS.unseen_speaker_blocks + 5):
+        t += 0.02
+        b.update_sound(sound_measurement(CFG, LOOK_UP, moved, t, 0.05))
+    (h,) = [q for q in b.persons(t) if q.unseen_speaker]
+    assert math.isfinite(h.voice_onset_s) and h.track_id != p.track_id
+    for _ in range(6):
+        t += DT
+        see(b, moved, t)
+    assert b.counts["takeovers"] == 1 and b.counts["reacquired"] == 1
+    (q,) = b.persons(t)
+    assert q.track_id == p.track_id and q.speaking
+    assert (q.voice_onset_s, q.last_voice_s) == (h.voice_onset_s, h.last_voice_s)
+    assert h.track_id not in b.voices.posterior and b.voices.posterior[p.track_id] > 0.0
