@@ -11,6 +11,7 @@ time. Camera frames, audio blocks and arbiter decisions are scheduled on the loo
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import ExitStack
@@ -116,6 +117,12 @@ class Simulation:
         self.hinted = True  # False: around the last faces only, at the configured cadence
         self._face_m = cfg.faces.face_width_m
         self._audio_t = 0.0
+        # the perception side's queue: audio blocks and frame pairs (with their faces' futures)
+        # by the time they were taken, the frames held until their faces are due
+        self._pending: deque[tuple[float, AudioBlock | tuple[list[Frame], list[Future]]]] = \
+            deque()
+        self.camera_latency_s = world.spec.camera_latency_s
+        self._frame_index = 0
         self._fs = cfg.microphones.sample_rate_hz
         self._body_names = tuple(  # plotted with the face off too: still
             n for n in (*(a for arm in cfg.arms for a in arm.actuators), *cfg.face.actuators)
@@ -131,14 +138,15 @@ class Simulation:
         self.agent.joints(t, readings)
         angles = self.drive.gaze.angles_of(readings)
         people = self.world.people_at(t)
-        shot = None  # the frames taken now are detected while the audio is made and heard
+        shot = None  # the frames taken now are detected while the audio is made
         if state.cycle % self.camera_every == 0:
             shot = self._shoot(t, angles, people)
         while self._audio_t + self.audio_block_s <= t + 1e-9:  # blocks heard up to now ...
-            self._hear(self._audio_t, angles)
+            self._pending.append((self._audio_t, self._hear(self._audio_t, angles)))
             self._audio_t += self.audio_block_s
         if shot is not None:  # ... before the frames taken now
-            self._see(t, *shot)
+            self._pending.append((t, shot))
+        self._perceive(t)
         for event in self.world.events_between(self._events_t, t):  # a visitor asks
             self.agent.explain(event.ask)
             self.log.asked.append((t, event.ask))
@@ -187,7 +195,8 @@ class Simulation:
         futures."""
         frames = []
         found = []
-        index = self.pipeline.counts.frames
+        index = self._frame_index
+        self._frame_index += len(self.cfg.cameras)
         expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
         for cam in self.cfg.cameras:
             model = self.models[cam.name]
@@ -206,18 +215,33 @@ class Simulation:
         return frames, found
 
     def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
-        """Give the frames of ``_shoot`` with their faces to the pipeline (and the video, and
-        the log), in the cycle they were taken."""
+        """Give the frames of ``_shoot`` taken at ``t`` with their faces to the pipeline (and
+        the video, and the log)."""
         dets, scores = zip(*(f.result() for f in found))
         results = self.agent.frames(t, frames, list(dets), list(scores))
         if self.on_frames is not None:
             self.on_frames(t, results, self.pipeline.decision)
 
-    def _hear(self, t0: float, angles) -> None:
+    def _hear(self, t0: float, angles) -> AudioBlock:
+        """The block the microphones hear from ``t0``, with the head as it is now."""
         origin, axis, _ = microphone_frame(self.cfg, angles)
         n = round(self.audio_block_s * self._fs)
-        samples = self.audio.block(t0, n, (origin, axis))
-        self.agent.audio(AudioBlock(t0, samples, self._fs))
+        return AudioBlock(t0, self.audio.block(t0, n, (origin, axis)), self._fs)
+
+    def _perceive(self, t: float) -> None:
+        """The perception side at ``t``, as live: the audio blocks and frames in the order they
+        were taken, each frame pair once its faces are due (``camera_latency_s`` after it was
+        taken); what came after a frame pair waits for it."""
+        pending = self._pending
+        while pending:
+            stamp, item = pending[0]
+            if isinstance(item, AudioBlock):
+                self.agent.audio(item)
+            elif t + 1e-9 >= stamp + self.camera_latency_s:
+                self._see(stamp, *item)
+            else:
+                return
+            pending.popleft()
 
     def _record(self, t: float, people, readings: dict[str, float]) -> None:
         truth = {p.name: p.position_m for p in people}

@@ -124,13 +124,15 @@ class WorldEvent:
 @dataclass(frozen=True)
 class WorldSpec:
     """A scenario: its length, seed, the microphones' own white noise (``noise_level_db``,
-    dBFS RMS, independent per channel), people, room, exhibits (``exhibits`` null: the
-    robot config's exhibits) and scripted ``events``."""
+    dBFS RMS, independent per channel), the cameras' latency (``camera_latency_s``: a
+    frame's faces reach the pipeline this long after it was taken), people, room, exhibits
+    (``exhibits`` null: the robot config's exhibits) and scripted ``events``."""
 
     name: str
     duration_s: float = field(gt=0)
     seed: int = field(0, ge=0)
     noise_level_db: float = field(-50.0, lt=0)
+    camera_latency_s: float = field(0.03, ge=0, le=1.0)
     people: tuple[PersonSpec, ...] = ()
     exhibits: tuple[Exhibit, ...] | None = None
     room: Room = Room()

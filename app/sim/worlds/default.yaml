@@ -16,6 +16,7 @@ name: default
 duration_s: 40.0
 seed: 7
 noise_level_db: -50.0  # the microphones' own white noise (dBFS RMS)
+camera_latency_s: 0.03  # a frame's faces reach the pipeline this long after it was taken
 # A typical room: 5 m ahead of the robot and 1.5 m behind it, 6 m wide, 2.8 m high, with a
 # reverberation time of 0.4 s and a diffuse, pink-ish ambient noise (rt60_s 0 and
 # ambient_noise_db null: the anechoic room of the direct sound only).
