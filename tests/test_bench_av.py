@@ -32,9 +32,14 @@ def test_a_short_pair_scene_looks_at_its_speakers() -> None:
            "turns_away_over_0.3s": 0, "longest_away_s": 0.1,
            "credit_accuracy": run["credit_accuracy"], "hypotheses": 0, "wrong_hypotheses": 0,
            "id_switches": 0}
-    text = lines({"scenes": ["pair"], "recorded_voice": "espeak", "conditions": [row],
+    assert spec.camera_latency_s == pytest.approx(0.03)  # the worlds' default
+    assert scene_world("pair", 0.4, 20.0, 0, "espeak", camera_latency_s=0.0
+                       ).camera_latency_s == 0.0
+    text = lines({"scenes": ["pair"], "recorded_voice": "espeak", "camera_latency_s": 0.03,
+                  "conditions": [row],
                   "overall": {"conditions_meeting_goal": 1, "conditions": 1},
                   "goals": {"share": 0.9, "latency_s": 0.5, "away_s": 0.3}, "seconds": 1.0})
+    assert "camera latency 30 ms" in text[0]
     assert "0.4" in text[2] and "met in 1 of 1 rooms" in text[-1]
 
 
@@ -43,3 +48,7 @@ def test_an_unknown_scene_is_one_line() -> None:
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "crowd" in out.stderr
+    out = subprocess.run([sys.executable, "-m", "app", "bench", "av", "--camera-latency-ms",
+                          "-5"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2
+    assert out.stderr.strip().count("\n") == 0 and "--camera-latency-ms" in out.stderr

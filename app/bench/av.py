@@ -79,10 +79,10 @@ def turns_for(people: int, rng: np.random.Generator, count: int = 7, lead_s: flo
 
 
 def scene_world(name: str, rt60_s: float, snr_db: float, seed: int, recorded: str,
-                turns: int = 7) -> WorldSpec:
+                turns: int = 7, camera_latency_s: float | None = None) -> WorldSpec:
     """The world of scene ``name`` (``turns`` turns) in a room of ``rt60_s`` with noise
     ``snr_db`` under speech at 2 m; ``recorded``: the voice standing for 'recorded' (a real
-    recording, or espeak)."""
+    recording, or espeak); ``camera_latency_s``: the cameras' (None: a world's default)."""
     seats = SCENES[name]
     rng = np.random.default_rng(seed)
     turns = turns_for(len(seats), rng, turns)
@@ -104,6 +104,8 @@ def scene_world(name: str, rt60_s: float, snr_db: float, seed: int, recorded: st
             "room": {"width_m": 6.0, "depth_m": 5.0, "rt60_s": rt60_s,
                      "ambient_noise_db": round(ambient_db, 2)},
             "exhibits": [], "people": people}
+    if camera_latency_s is not None:
+        spec["camera_latency_s"] = camera_latency_s
     return build(WorldSpec, spec)
 
 
@@ -173,19 +175,27 @@ def _all_speakers_in_view(sim, t_s: float) -> bool:
 
 
 def bench_av(cfg: RobotConfig, seed: int = 0, quick: bool = False,
-             scenes: tuple[str, ...] | None = None) -> dict:
-    """Every scene in every room (``quick``: the pair in two rooms); figures per condition."""
+             scenes: tuple[str, ...] | None = None,
+             camera_latency_s: float | None = None) -> dict:
+    """Every scene in every room (``quick``: the pair in two rooms), the cameras' faces
+    ``camera_latency_s`` late (None: a world's default); figures per condition."""
     recorded = _recorded_voice()
     names = scenes or (("pair",) if quick else tuple(SCENES))
     conditions = [(0.4, 20.0), (0.6, 10.0)] if quick else [
         (rt, snr) for rt in RT60S_S for snr in SNRS_DB]
     t0 = stopwatch_s()
     rows = []
+    latency = math.nan
     for rt60, snr in conditions:
-        runs = [run_scene(cfg, scene_world(name, rt60, snr, seed + k, recorded), seed + k)
-                for k, name in enumerate(names)]
+        runs = []
+        for k, name in enumerate(names):
+            spec = scene_world(name, rt60, snr, seed + k, recorded,
+                               camera_latency_s=camera_latency_s)
+            latency = spec.camera_latency_s
+            runs.append(run_scene(cfg, spec, seed + k))
         rows.append(_condition(rt60, snr, runs))
     return {"seed": seed, "recorded_voice": recorded, "scenes": list(names),
+            "camera_latency_s": latency,
             "conditions": rows, "overall": _overall(rows), "goals": GOALS,
             "seconds": stopwatch_s() - t0}
 
@@ -216,7 +226,8 @@ def _overall(rows: list[dict]) -> dict:
 
 def lines(result: dict) -> list[str]:
     """The benchmark as a table, one row per room."""
-    out = [f"scenes: {', '.join(result['scenes'])}; recorded voice: {result['recorded_voice']}",
+    out = [f"scenes: {', '.join(result['scenes'])}; recorded voice: {result['recorded_voice']}; "
+           f"camera latency {1000 * result['camera_latency_s']:g} ms",
            f"{'RT60 s':>6} {'SNR dB':>6} {'on speaker':>10} {'onset->gaze':>11} "
            f"{'away>0.3s':>9} {'longest':>7} {'who talks':>9} {'unseen (wrong)':>14} "
            f"{'id sw':>5}"]

@@ -43,6 +43,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="av: one scene in two rooms instead of every scene in nine")
     p.add_argument("--scene", action="append", metavar="NAME",
                    help="av: only this scene (repeatable)")
+    p.add_argument("--camera-latency-ms", dest="camera_latency_ms", type=float, metavar="MS",
+                   help="av: the simulated cameras' faces this late (default: a world's, 30)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(run=run)
     return p
@@ -149,7 +151,11 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
         if unknown:
             raise UserError(f"bench av --scene {unknown[0]!r}: no such scene (have: "
                             + ", ".join(SCENES) + ")")
-        result = bench_av(cfg, args.seed, args.quick, tuple(args.scene or ()) or None)
+        latency = args.camera_latency_ms
+        if latency is not None and not 0.0 <= latency <= 1000.0:
+            raise UserError(f"bench av --camera-latency-ms {latency:g}: must be 0-1000")
+        result = bench_av(cfg, args.seed, args.quick, tuple(args.scene or ()) or None,
+                          None if latency is None else latency / 1000.0)
         return _print(args, result, av_lines)
     if args.name == "doa":
         from app.bench.doa import bench_doa
