@@ -155,7 +155,10 @@ class Camera:
     ``pixel_aspect`` is fy / fx (PAL frames digitised at 765 px wide have non-square pixels);
     ``calibration_file`` an OpenCV calibration (camera matrix, distortion), relative to the
     config file, which then replaces the field-of-view model; ``device`` the live source: a
-    device index, a path or a URL for ``cv2.VideoCapture``.
+    device index, a path or a URL for ``cv2.VideoCapture``; ``latency_s`` the time from a
+    picture's exposure to its grab by the host (the camera's transfer), taken off the grab
+    stamp so that a live frame is stamped when it was taken and read with the head pose of
+    that moment.
     """
 
     name: str
@@ -167,6 +170,7 @@ class Camera:
     pixel_aspect: float = field(1.0, gt=0.5, lt=2.0)
     calibration_file: str | None = None
     device: str | None = None
+    latency_s: float = field(0.0, ge=0, lt=1.0)
     detection: FaceDetection = FaceDetection()
 
 

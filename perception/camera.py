@@ -1,6 +1,7 @@
 """Camera sources: ``cv2.VideoCapture`` in a capture thread, and a fake with the same interface.
 
-The capture thread stamps each frame when it is grabbed, with the injected clock, keeps only
+The capture thread stamps each frame when it is grabbed, with the injected clock, less the
+camera's configured latency (the picture was taken that long before), keeps only
 the newest one (a slow consumer never stalls capture; frames it never took are counted as
 dropped), and reopens a device that vanished, with backoff and a message naming it.
 """
@@ -98,13 +99,16 @@ def parse_device(device: str | int) -> str | int:
 
 
 class VideoCaptureSource(FrameSource):
-    """A live camera (index, path or URL) read by a thread of its own."""
+    """A live camera (index, path or URL) read by a thread of its own; each frame stamped
+    when grabbed less ``latency_s`` (the camera's own delay before the grab)."""
 
     def __init__(self, name: str, device: str | int, clock: Clock,
                  reopen_min_s: float = 0.2, reopen_max_s: float = 5.0,
                  on_message: Callable[[str], None] | None = None,
-                 opener: Callable[[str | int], cv2.VideoCapture] = cv2.VideoCapture) -> None:
+                 opener: Callable[[str | int], cv2.VideoCapture] = cv2.VideoCapture,
+                 latency_s: float = 0.0) -> None:
         self.name = name
+        self.latency_s = latency_s
         self.opener = opener
         self.device = parse_device(device)
         self.clock = clock
@@ -161,7 +165,7 @@ class VideoCaptureSource(FrameSource):
                 ok, image = (False, None) if cap is None else cap.read()
             except Exception:  # a device erroring out is a device gone: reopen it, not die
                 ok, image = False, None
-            stamp = self.clock.now()
+            stamp = self.clock.now() - self.latency_s
             if ok:
                 backoff = self.reopen_min_s
                 self._slot.put(Frame(self.name, stamp, index, image))

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import threading
 import time
+import wave
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+from app.runtime.live import open_sensors
+from config import load_config
 from hardware.clock import MonotonicClock, VirtualClock
 from perception.camera import CameraError, FakeCamera, VideoCaptureSource, parse_device
 
@@ -116,3 +121,51 @@ def test_fake_camera_from_video_images_and_render(tmp_path: Path) -> None:
     with FakeCamera("wide", lambda t: np.full((2, 2, 3), int(t * 10), np.uint8), VirtualClock(),
                     fps=10.0, count=4) as cam:
         assert [int(f.image[0, 0, 0]) for f in iter(cam.read, None)] == [0, 1, 2, 3]
+
+
+class StillCapture:
+    """A device that delivers ``n`` frames at once, then nothing."""
+
+    def __init__(self, n: int) -> None:
+        self._left = n
+
+    def isOpened(self) -> bool:  # noqa: N802 - the cv2.VideoCapture interface
+        return True
+
+    def read(self):
+        if self._left <= 0:
+            return False, None
+        self._left -= 1
+        return True, np.zeros((4, 4, 3), np.uint8)
+
+    def release(self) -> None:
+        pass
+
+
+def test_a_camera_latency_is_taken_off_the_grab_stamp(tmp_path: Path) -> None:
+    """A frame grabbed at 10 s from a camera 40 ms late was taken at 9.96 s; a camera's
+    ``latency_s`` in the config reaches the live source (none by default)."""
+    src = VideoCaptureSource("wide", 0, VirtualClock(10.0), opener=lambda _d: StillCapture(1),
+                             latency_s=0.04)
+    with src:
+        frame = src.read(5.0)
+    assert frame is not None and frame.stamp_s == pytest.approx(9.96)
+
+    cfg = load_config()
+    assert all(c.latency_s == 0.0 for c in cfg.cameras)
+    cfg = replace(cfg, cameras=tuple(replace(c, latency_s=0.05) for c in cfg.cameras))
+    wav = tmp_path / "a.wav"
+    with wave.open(str(wav), "wb") as w:
+        w.setnchannels(2)
+        w.setsampwidth(2)
+        w.setframerate(cfg.microphones.sample_rate_hz)
+        w.writeframes(bytes(4 * 320))
+    args = argparse.Namespace(wide="0", narrow="1", mic=None, audio_file=str(wav),
+                              no_narrow=False)
+    cameras, mic = open_sensors(args, cfg, VirtualClock(1.0), opener=lambda _d: StillCapture(1))
+    try:
+        frame = cameras["wide"].read(5.0)
+        assert frame is not None and frame.stamp_s == pytest.approx(0.95)
+    finally:
+        for dev in (*cameras.values(), mic):
+            dev.close()

@@ -77,7 +77,8 @@ def open_sensors(args: argparse.Namespace, cfg: RobotConfig, clock: MonotonicClo
             else:
                 src = VideoCaptureSource(
                     cam.name, device, clock, opener=opener,
-                    on_message=lambda m: print(m, file=sys.stderr, flush=True))
+                    on_message=lambda m: print(m, file=sys.stderr, flush=True),
+                    latency_s=cam.latency_s)
             src.open()
             opened.append(src)
             cameras[cam.name] = src
