@@ -5,7 +5,9 @@ same world, config and seed give the same results.
 
 The loop and the emulator run in lockstep: each cycle the loop sends its command and waits
 for the board's answer before virtual time moves on; the emulator's servos move by virtual
-time. Camera frames, audio blocks and arbiter decisions are scheduled on the loop's cycles.
+time. Camera frames, audio blocks and arbiter decisions are scheduled on the loop's cycles;
+a frame pair's faces reach the pipeline the world's ``camera_latency_s`` after it was taken
+(the audio heard meanwhile waits with it), as a real camera's do.
 """
 
 from __future__ import annotations
