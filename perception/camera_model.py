@@ -59,6 +59,15 @@ class CameraModel:
         k = self.camera_matrix
         return float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
 
+    @cached_property
+    def centre_column_rays(self) -> np.ndarray:
+        """The unit rays (h, 3) through the image's centre column (read only): the same for
+        every frame, made once per camera (the renderer's background reads them)."""
+        h = self.height_px
+        rays = self.pixel_to_ray(np.full(h, self.camera_matrix[0, 2]), np.arange(h, dtype=float))
+        rays.setflags(write=False)
+        return rays
+
     def pixel_to_ray(self, u: np.ndarray | float, v: np.ndarray | float) -> np.ndarray:
         """Unit rays (N, 3) in the camera body frame through pixels (u, v), undistorted."""
         pinhole = self._pinhole

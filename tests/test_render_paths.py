@@ -1,14 +1,14 @@
 """The renderer's faster paths give the very pixels of the plain ones: the column spread by
 block copies against OpenCV's nearest-neighbour resize, the centre column's rays made once per
-camera against made every frame, and the drawing helpers (fixed-point conversion written out,
-scaled colours cached) against their first versions."""
+camera (``CameraModel.centre_column_rays``) against made every frame, and the drawing helpers
+(scaled colours cached) against their first versions."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-from app.sim.render import _SHIFT, _centre_rays, _ellipse, _pt, _rect, _scaled, _spread
+from app.sim.render import _SHIFT, _ellipse, _pt, _rect, _scaled, _spread
 from perception.camera_model import CameraModel
 
 
@@ -30,10 +30,10 @@ def test_centre_rays_are_those_of_the_camera_model() -> None:
     for dist in (np.zeros(0), np.array([-0.2, 0.05, 0.001, -0.002, 0.0])):
         model = CameraModel("c", 640, 480, k, dist)
         plain = model.pixel_to_ray(np.full(480, k[0, 2]), np.arange(480, dtype=float))
-        assert _centre_rays(model).tobytes() == plain.tobytes()
-        assert _centre_rays(model) is _centre_rays(model)
+        assert model.centre_column_rays.tobytes() == plain.tobytes()
+        assert model.centre_column_rays is model.centre_column_rays
         other = CameraModel("c", 640, 480, k * np.array([[1.1], [1.1], [1.0]]), dist)
-        assert _centre_rays(other).tobytes() != plain.tobytes()
+        assert other.centre_column_rays.tobytes() != plain.tobytes()
 
 
 def _plain_pt(u: float, v: float) -> tuple[int, int]:

@@ -73,29 +73,11 @@ class _Noise:
 _NOISE = _Noise()
 
 
-_CENTRE_RAYS: dict[bytes, np.ndarray] = {}  # by camera model (its intrinsics' bytes)
-
-
-def _centre_rays(cam_model: CameraModel) -> np.ndarray:
-    """The unit rays (h, 3) through the image's centre column, in the camera's frame: the
-    same for every frame of a camera, so made once per camera model."""
-    key = b"".join((np.array([cam_model.width_px, cam_model.height_px]).tobytes(),
-                    cam_model.camera_matrix.tobytes(), cam_model.dist.tobytes()))
-    rays = _CENTRE_RAYS.get(key)
-    if rays is None:
-        h = cam_model.height_px
-        rays = cam_model.pixel_to_ray(np.full(h, cam_model.camera_matrix[0, 2]),
-                                      np.arange(h, dtype=float))
-        rays.setflags(write=False)
-        _CENTRE_RAYS[key] = rays
-    return rays
-
-
 def _background(cam_model: CameraModel, pose: Pose, wall_m: float) -> np.ndarray:
     """The room's column (h, 3): a floor darkening with range and a wall lit from above, split
     where the camera's rays (through the image's centre column) meet the floor at the wall."""
     h = cam_model.height_px
-    d = _centre_rays(cam_model) @ pose.rotation.T
+    d = cam_model.centre_column_rays @ pose.rotation.T
     height = max(float(pose.position_m[2]), 0.05)
     horiz = np.hypot(d[:, 0], d[:, 1])
     down = d[:, 2] < -1e-6
@@ -142,12 +124,9 @@ def _pt(u: float, v: float) -> tuple[int, int]:
 
 def _ellipse(img: np.ndarray, u: float, v: float, a: float, b: float, colour: tuple,
              angle: float = 0.0) -> None:
-    """A filled, anti-aliased ellipse at (u, v) with half-axes a, b (at least half a pixel),
-    the fixed-point conversion written out (the frame's most frequent call)."""
-    cv2.ellipse(img, (int(round(max(-_LIM, min(_LIM, u)) * _ONE)),
-                      int(round(max(-_LIM, min(_LIM, v)) * _ONE))),
-                (int(round(min(_LIM, max(a, 0.5)) * _ONE)),
-                 int(round(min(_LIM, max(b, 0.5)) * _ONE))),
+    """A filled, anti-aliased ellipse at (u, v) with half-axes a, b (at least half a pixel)."""
+    cv2.ellipse(img, _pt(u, v), (int(round(min(_LIM, max(a, 0.5)) * _ONE)),
+                                 int(round(min(_LIM, max(b, 0.5)) * _ONE))),
                 angle, 0, 360, colour, -1, cv2.LINE_AA, _SHIFT)
 
 
