@@ -79,14 +79,7 @@ def predict_all(tracks: Sequence[Track], t_s: float, model: MotionModel,
     stacked = len(groups) == 1 and len(next(iter(groups.values()))) == len(tracks)
     for (dt, coasting), group in groups.items():
         f, q = model.matrices(dt, coasting)
-        if rows is not None and len(group) == len(rows[2]) \
-                and all(map(is_, map(_KF_X, group), rows[2])) \
-                and all(map(is_, map(_KF_P, group), rows[3])):
-            xs, ps = rows[0], rows[1]
-        else:
-            xs = np.array([tr.kf.x for tr in group])
-            ps = np.array([tr.kf.P for tr in group])
-        x, p = propagate(f, q, xs, ps)
+        x, p = propagate(f, q, *_held_or_stacked(group, rows))
         if write or not stacked:
             write_states(group, x, p)
         for tr in group:
@@ -100,12 +93,7 @@ def _predicted_apart(tracks: Sequence[Track], t_s: float, model: MotionModel,
     """``predict_all`` of tracks all predicted, in several groups (their rows in
     ``tracks``, by step and motion), stacked in the order of ``tracks`` and not written:
     each group's products on its own rows, as ``predict_all`` takes them."""
-    if rows is not None and len(tracks) == len(rows[2]) \
-            and all(map(is_, map(_KF_X, tracks), rows[2])) \
-            and all(map(is_, map(_KF_P, tracks), rows[3])):
-        xs, ps = rows[0], rows[1]
-    else:
-        xs, ps = stack(tracks)
+    xs, ps = _held_or_stacked(tracks, rows)
     x, p = np.empty_like(xs), np.empty_like(ps)
     for (dt, coasting), at in groups.items():
         f, q = model.matrices(dt, coasting)
@@ -113,6 +101,17 @@ def _predicted_apart(tracks: Sequence[Track], t_s: float, model: MotionModel,
     for tr in tracks:
         tr.t_s = t_s
     return x, p
+
+
+def _held_or_stacked(tracks: Sequence[Track], rows: Rows | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The states and covariances of ``tracks`` stacked: ``rows``' own arrays where every
+    track still holds exactly their row views, in order, else stacked anew."""
+    if rows is not None and len(tracks) == len(rows[2]) \
+            and all(map(is_, map(_KF_X, tracks), rows[2])) \
+            and all(map(is_, map(_KF_P, tracks), rows[3])):
+        return rows[0], rows[1]
+    return stack(tracks)
 
 
 def propagate(f: np.ndarray, q: np.ndarray, xs: np.ndarray, ps: np.ndarray
