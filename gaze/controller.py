@@ -81,15 +81,10 @@ def estimate_positions(readings_rad: Sequence[float],
         return list(readings_rad)
     last = recent_targets_rad[-1]
     n = len(readings_rad)
-    if any(len(t) != n for t in recent_targets_rad):  # malformed: fail as joint by joint would
-        out = []
-        for k, reading in enumerate(readings_rad):
-            lo = min(t[k] for t in recent_targets_rad)
-            hi = max(t[k] for t in recent_targets_rad)
-            out.append(last[k] if lo - tolerance_rad <= reading <= hi + tolerance_rad
-                       else reading)
-        return out
-    # each joint's recent targets as one column (the same values in the same order)
+    if any(len(t) < n for t in recent_targets_rad):  # a joint without recent targets
+        raise IndexError(f"recent targets for fewer than the {n} joints read")
+    # each joint's recent targets as one column (the same values in the same order; a
+    # longer target's extra entries are not read)
     return [lastk if min(col) - tolerance_rad <= reading <= max(col) + tolerance_rad
             else reading
             for reading, col, lastk in zip(readings_rad, zip(*recent_targets_rad), last)]

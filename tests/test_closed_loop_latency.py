@@ -109,6 +109,10 @@ def test_estimate_positions() -> None:
     # held back: the reading
     assert estimate_positions((0.05, 0.0), recent, 0.02) == [0.05, 0.0]
     assert estimate_positions((0.14, -0.3), recent, 0.02) == [0.14, -0.3]
+    # a longer target's extra entries are not read; a shorter one is an error
+    assert estimate_positions((0.10, 0.0), [(*t, 9.0) for t in recent], 0.02) == [0.14, 0.0]
+    with pytest.raises(IndexError):
+        estimate_positions((0.10, 0.0, 0.0), recent, 0.02)
     assert estimate_positions((0.3, 0.2), [], 0.02) == [0.3, 0.2]
 
 
