@@ -14,7 +14,7 @@ from app.sim.render import project_face, render
 from app.sim.world import PersonSpec, PersonState, Room, World, WorldSpec, load_world
 from app.sim.world_audio import WorldAudio
 from config import RobotConfig
-from config.validate import ConfigError
+from config.validate import ConfigError, build
 from gaze.kinematics import GazeAngles, Pose, camera_pose
 from perception.camera_model import CameraModel
 from perception.doa import DoaTracker, cone_angle_rad, gcc_phat, max_tau_s
@@ -242,3 +242,10 @@ def test_audio_is_deterministic(cfg: RobotConfig) -> None:
     b = WorldAudio(world=World(world), cfg=cfg, seed=4).block(5.5, 777, (origin, axis))
     c = WorldAudio(world=World(world), cfg=cfg, seed=5).block(5.5, 777, (origin, axis))
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_a_world_with_two_people_of_one_name_is_refused_at_the_second() -> None:
+    people = [{"name": n, "path": [[0.0, 1.0 + k, 0.0, 1.5]]}
+              for k, n in enumerate(("a", "b", "a"))]
+    with pytest.raises(ConfigError, match=r"world\.people\[2\]: duplicate person 'a'"):
+        build(WorldSpec, {"name": "x", "duration_s": 1.0, "people": people}, "world")

@@ -27,7 +27,7 @@ from app.sim.room_acoustics import sabine_absorption
 from app.sim.voices import BUILT_IN
 from config.loader import parse_yaml
 from config.schema import Exhibit
-from config.validate import ConfigError, build, field, join
+from config.validate import ConfigError, build, field, join, unique
 
 Vec3 = tuple[float, float, float]
 Waypoint = tuple[float, float, float, float]  # (t_s, x_m, y_m, z_m)
@@ -139,10 +139,7 @@ class WorldSpec:
     events: tuple[WorldEvent, ...] = ()
 
     def validate(self, path: str) -> None:
-        names = [p.name for p in self.people]
-        for i, name in enumerate(names):
-            if name in names[:i]:
-                raise ConfigError(join(join(path, "people"), i), f"duplicate person {name!r}")
+        unique([p.name for p in self.people], join(path, "people"), "person")
         for i, event in enumerate(self.events):
             if event.at_s >= self.duration_s:
                 raise ConfigError(join(join(join(path, "events"), i), "at_s"),
