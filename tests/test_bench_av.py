@@ -28,8 +28,11 @@ def test_a_short_pair_scene_looks_at_its_speakers() -> None:
     assert run["latencies_s"] and all(math.isfinite(x) and x < 1.5 for x in run["latencies_s"])
     assert 0.5 <= run["credit_accuracy"] <= 1.0
     assert run["wrong_hypotheses"] <= run["hypotheses"]
+    # the turns away from a visible speaker are parts of the runs off every speaker
+    assert sum(run["away_visible_s"]) <= sum(run["away_s"]) + 1e-9
     row = {"rt60_s": 0.4, "snr_db": 20.0, "share": run["share"], "latency_median_s": 0.3,
-           "turns_away_over_0.3s": 0, "longest_away_s": 0.1,
+           "turns_away_over_0.3s": 1, "longest_away_s": 0.4,
+           "turns_away_from_visible_over_0.3s": 0, "longest_away_from_visible_s": 0.1,
            "credit_accuracy": run["credit_accuracy"], "hypotheses": 0, "wrong_hypotheses": 0,
            "id_switches": 0}
     assert spec.camera_latency_s == pytest.approx(0.03)  # the worlds' default
@@ -41,6 +44,7 @@ def test_a_short_pair_scene_looks_at_its_speakers() -> None:
                   "goals": {"share": 0.9, "latency_s": 0.5, "away_s": 0.3}, "seconds": 1.0})
     assert "camera latency 30 ms" in text[0]
     assert "0.4" in text[2] and "met in 1 of 1 rooms" in text[-1]
+    assert text[2].split()[5:9] == ["0", "0.10", "s", "1"]  # away from a visible one, then off
 
 
 def test_an_unknown_scene_is_one_line() -> None:

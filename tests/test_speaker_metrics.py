@@ -28,6 +28,24 @@ def test_latency_and_a_turn_away() -> None:
     assert sa.share == pytest.approx(3.0 / 3.5, abs=0.01)
 
 
+def test_a_late_arrival_at_a_speaker_out_of_view_is_no_turn_away_from_a_visible_one() -> None:
+    """b speaks from 1 s, out of view until 2 s: the gaze, on a until 2.2 s, was off the
+    speaker 1.5-2.2 s, but turned away from a visible one only 2.0-2.2 s; a speaks again from
+    3 s in view while the gaze is on b until 4 s: away 3.5-4.0 s."""
+    log = [(0.0, "a"), (2.2, "b")]
+    turns = [("b", 1.0, 3.0), ("a", 3.0, 5.0)]
+    view = [(0.0, frozenset({"a"})), (2.0, frozenset({"a", "b"}))]
+    log2 = [*log, (4.0, "a")]
+    sa = speaker_attention(log2, turns, end_s=5.0, view_log=view)
+    assert sa.away_s == pytest.approx((0.7, 0.5), abs=0.011)
+    assert sa.away_visible_s == pytest.approx((0.2, 0.5), abs=0.011)
+    assert sa.turns_away(0.3) == 2 and sa.turns_away_from_visible(0.3) == 1
+    assert speaker_attention(log2, turns, end_s=5.0).away_visible_s == sa.away_s  # no log
+    # nobody in view before the log's first entry
+    late = speaker_attention(log2, turns, end_s=5.0, view_log=[(3.2, frozenset({"a"}))])
+    assert late.away_visible_s == pytest.approx((0.5,), abs=0.011)
+
+
 def test_overlapping_turns_count_either_speaker_and_a_never_reached_turn() -> None:
     log = [(0.0, "a"), (3.0, None)]
     turns = [("a", 0.0, 2.4), ("b", 1.5, 2.5), ("c", 3.5, 5.0)]

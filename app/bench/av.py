@@ -8,10 +8,11 @@ ships where it is installed. Each scene runs closed loop (``app.sim.simulation``
 cameras, the room's acoustics, the board emulator) in rooms of RT60 0.2-0.6 s at SNR 10-30 dB
 (speech at 2 m over the room's noise). Per condition it reports the share of speech time
 with the gaze on a speaker (each turn after its first 0.5 s), the time from a new speaker's
-voice onset to the gaze, the turns away from a speaker, how often the voice is credited to
-the one who talks (frames with one speaker: the tracks heard in the last 0.3 s are theirs
-alone), and the unseen-speaker hypotheses started and how many were wrong (started while
-every speaker was in a camera's view).
+voice onset to the gaze, the turns away from a speaker in a camera's view (and, stricter,
+every run off the speakers, late arrivals at one out of view included), how often the voice
+is credited to the one who talks (frames with one speaker: the tracks heard in the last
+0.3 s are theirs alone), and the unseen-speaker hypotheses started and how many were wrong
+(started while every speaker was in a camera's view).
 """
 
 from __future__ import annotations
@@ -144,9 +145,10 @@ def run_scene(cfg: RobotConfig, spec: WorldSpec, seed: int) -> dict:
     sim = Simulation(cfg, world, seed, on_frames=on_frames)
     sim.run()
     turns = speech_turns(spec, spec.duration_s, repeat=False, audio=sim.audio)
-    sa = speaker_attention(sim.log.focus, turns, spec.duration_s)
+    sa = speaker_attention(sim.log.focus, turns, spec.duration_s, view_log=sim.log.in_view)
     return {"scene": spec.name, "share": sa.share, "speech_s": sa.speech_s,
             "latencies_s": list(sa.latencies_s), "away_s": list(sa.away_s),
+            "away_visible_s": list(sa.away_visible_s),
             "hypotheses": len(hypotheses), "wrong_hypotheses": sum(hypotheses.values()),
             "credit_accuracy": float(np.mean(credits)) if credits else math.nan,
             "id_switches": sim.log.tracking.result().id_switches}
@@ -205,11 +207,14 @@ def _condition(rt60: float, snr: float, runs: list[dict]) -> dict:
     share = sum(r["share"] * r["speech_s"] for r in runs if math.isfinite(r["share"]))
     lat = [x for r in runs for x in r["latencies_s"]]
     away = [x for r in runs for x in r["away_s"]]
+    seen = [x for r in runs for x in r["away_visible_s"]]
     return {"rt60_s": rt60, "snr_db": snr, "share": share / speech if speech else math.nan,
             "latency_median_s": float(np.median(lat)) if lat else math.nan,
             "latencies_s": lat, "never_reached": sum(1 for x in lat if math.isinf(x)),
             "turns_away_over_0.3s": sum(1 for a in away if a > GOALS["away_s"]),
             "longest_away_s": max(away, default=0.0),
+            "turns_away_from_visible_over_0.3s": sum(1 for a in seen if a > GOALS["away_s"]),
+            "longest_away_from_visible_s": max(seen, default=0.0),
             "credit_accuracy": float(np.nanmean([r["credit_accuracy"] for r in runs])),
             "hypotheses": sum(r["hypotheses"] for r in runs),
             "wrong_hypotheses": sum(r["wrong_hypotheses"] for r in runs),
@@ -218,7 +223,7 @@ def _condition(rt60: float, snr: float, runs: list[dict]) -> dict:
 
 def _overall(rows: list[dict]) -> dict:
     met = [r["share"] >= GOALS["share"] and r["latency_median_s"] <= GOALS["latency_s"]
-           and r["turns_away_over_0.3s"] == 0 for r in rows]
+           and r["turns_away_from_visible_over_0.3s"] == 0 for r in rows]
     return {"conditions_meeting_goal": sum(met), "conditions": len(rows),
             "worst_share": min(r["share"] for r in rows),
             "worst_latency_median_s": max(r["latency_median_s"] for r in rows)}
@@ -229,15 +234,19 @@ def lines(result: dict) -> list[str]:
     out = [f"scenes: {', '.join(result['scenes'])}; recorded voice: {result['recorded_voice']}; "
            f"camera latency {1000 * result['camera_latency_s']:g} ms",
            f"{'RT60 s':>6} {'SNR dB':>6} {'on speaker':>10} {'onset->gaze':>11} "
-           f"{'away>0.3s':>9} {'longest':>7} {'who talks':>9} {'unseen (wrong)':>14} "
-           f"{'id sw':>5}"]
+           f"{'away>0.3s':>9} {'longest':>7} {'off>0.3s':>8} {'longest':>7} {'who talks':>9} "
+           f"{'unseen (wrong)':>14} {'id sw':>5}"]
     for r in result["conditions"]:
         out.append(f"{r['rt60_s']:6.1f} {r['snr_db']:6.0f} {r['share']:10.3f} "
-                   f"{r['latency_median_s']:9.2f} s {r['turns_away_over_0.3s']:9d} "
+                   f"{r['latency_median_s']:9.2f} s {r['turns_away_from_visible_over_0.3s']:9d} "
+                   f"{r['longest_away_from_visible_s']:5.2f} s {r['turns_away_over_0.3s']:8d} "
                    f"{r['longest_away_s']:5.2f} s {r['credit_accuracy']:9.3f} "
                    f"{r['hypotheses']:9d} ({r['wrong_hypotheses']}){r['id_switches']:9d}")
     o, g = result["overall"], result["goals"]
+    out.append("away: the gaze off a speaker in a camera's view; off: off every speaker, the "
+               "late arrivals at one out of view included (their onset->gaze time)")
     out.append(f"goal: on speaker >= {g['share']:g}, onset->gaze median <= {g['latency_s']:g} s,"
-               f" no turn away > {g['away_s']:g} s; met in {o['conditions_meeting_goal']} of "
-               f"{o['conditions']} rooms ({result['seconds']:.0f} s)")
+               f" no turn away from a visible speaker > {g['away_s']:g} s; met in "
+               f"{o['conditions_meeting_goal']} of {o['conditions']} rooms "
+               f"({result['seconds']:.0f} s)")
     return out

@@ -245,7 +245,9 @@ def run(args: argparse.Namespace, cfg: RobotConfig) -> int:
               f"RMSE {data['position_rmse_m']} m; attention: {shares}")
         sp = data["speaker"]
         print(f"speaker attended {sp['share']} of speech time, voice onset to gaze median "
-              f"{sp['latency_ms_median']} ms, {sp['turns_away_over_0.3s']} turns away > 0.3 s")
+              f"{sp['latency_ms_median']} ms, {sp['turns_away_from_visible_over_0.3s']} turns "
+              f"away from a visible speaker > 0.3 s ({sp['turns_away_over_0.3s']} counting "
+              f"late arrivals at speakers out of view)")
         for u in data["utterances"]:
             print(f"robot said at {u['t_s']:.2f} s: {u['text']}")
         print(smoothness_line(data["smoothness"]))

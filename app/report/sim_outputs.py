@@ -279,9 +279,10 @@ def plot_joints(path: Path, joints: Sequence[tuple[float, dict[str, float]]],
     return save_figure(fig, path)
 
 
-def speaker_summary(focus_log, turns, end_s: float) -> dict:
-    """``attention.speaker_metrics`` of a run as summary figures."""
-    sa = speaker_attention(focus_log, turns, end_s)
+def speaker_summary(focus_log, turns, end_s: float, view_log=None) -> dict:
+    """``attention.speaker_metrics`` of a run as summary figures (``view_log``: who was in a
+    camera's view, as ``speaker_attention`` takes it)."""
+    sa = speaker_attention(focus_log, turns, end_s, view_log=view_log)
     lat = [x for x in sa.latencies_s if math.isfinite(x)]
     return {"share": round(sa.share, 4) if math.isfinite(sa.share) else None,
             "speech_s": round(sa.speech_s, 2),
@@ -291,7 +292,9 @@ def speaker_summary(focus_log, turns, end_s: float) -> dict:
                              for x in sa.latencies_s],
             "speakers_never_reached": len(sa.latencies_s) - len(lat),
             "turns_away_over_0.3s": sa.turns_away(0.3),
-            "longest_away_s": round(max(sa.away_s, default=0.0), 2)}
+            "longest_away_s": round(max(sa.away_s, default=0.0), 2),
+            "turns_away_from_visible_over_0.3s": sa.turns_away_from_visible(0.3),
+            "longest_away_from_visible_s": round(max(sa.away_visible_s, default=0.0), 2)}
 
 
 def gaze_error_summary(errors: Sequence[tuple[float, bool]]) -> dict:
@@ -331,7 +334,8 @@ def summary(duration_s: float, counts, log, loop_summary: dict,
         "attention_share": {("nobody" if k is None else str(k)): r(v)
                             for k, v in sorted(shares.items(), key=lambda kv: str(kv[0]))},
         "latency_ms": latency,
-        "speaker": speaker_summary(log.focus, turns, duration_s),
+        "speaker": speaker_summary(log.focus, turns, duration_s,
+                                   getattr(log, "in_view", None)),
         "gaze_error_deg": gaze_error_summary(log.gaze_error),
         "utterances": [{"t_s": r(t), "text": text} for t, text in log.utterances],
         "explanations": [{k: v for k, v in e.items() if k != "best"}

@@ -22,6 +22,8 @@ class SimLog:
         default_factory=ThinnedSeries)
     focus: list[tuple[float, str | None]] = field(default_factory=list)  # when it changed
     first_visible: dict[str, float] = field(default_factory=dict)
+    # who was in some camera's view, each time that changed (frame times)
+    in_view: list[tuple[float, frozenset[str]]] = field(default_factory=list)
     first_eye_command: dict[str, float] = field(default_factory=dict)
     utterances: list[tuple[float, str]] = field(default_factory=list)
     command_peak_rad: dict[str, float] = field(default_factory=dict)  # max |gaze command|
@@ -37,6 +39,11 @@ class SimLog:
     face: dict[str, int] | None = None  # the face's counts at the end (None: face off)
     # every cycle's readings and command, as the log has them (``replay`` measures the same)
     smoothness: SmoothnessMeter = field(default_factory=SmoothnessMeter)
+
+    def saw(self, t_s: float, names: frozenset[str]) -> None:
+        """The people in some camera's view in the frames taken at ``t_s``."""
+        if not self.in_view or self.in_view[-1][1] != names:
+            self.in_view.append((t_s, names))
 
 
 @dataclass(frozen=True)

@@ -200,6 +200,7 @@ class Simulation:
         index = self._frame_index
         self._frame_index += len(self.cfg.cameras)
         expected = [e.position_m for e in self.pipeline.persons(t)] if self.hinted else []
+        seen: set[str] = set()
         for cam in self.cfg.cameras:
             model = self.models[cam.name]
             pose = camera_pose(self.cfg.kinematics, cam, angles)
@@ -211,9 +212,11 @@ class Simulation:
             found.append(executor.submit(self._detect, cam.name, t, image, hints,
                                          self._motion(cam, t)))
             for person in people:
-                if person.name not in self.log.first_visible and project_face(
+                if person.name not in seen and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
-                    self.log.first_visible[person.name] = t
+                    seen.add(person.name)
+                    self.log.first_visible.setdefault(person.name, t)
+        self.log.saw(t, frozenset(seen))
         return frames, found
 
     def _see(self, t: float, frames: list[Frame], found: list[Future]) -> None:
