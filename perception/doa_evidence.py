@@ -11,9 +11,10 @@ lies away from the reported delay are accumulated on their own, with a shorter m
 peak of that second cross-spectrum is the second talker's delay. It takes over the report
 (``DoaTracker`` then continues from the second evidence, not from nothing) once, over the
 last ``window_s``, frames that agree with the second delay weigh as much as those that agree
-with the reported one, enough of them agree, and the frames behind the second evidence
-peak close together (``SECOND_SPREAD_SAMPLES``: one source; a room's echoes of the reported
-talker scatter). The talker it took over from takes it back
+with the reported one, enough of them agree, and most of the weight of the recent frames
+away from the reported delay agrees with the second one (``SECOND_CONCENTRATION``: one
+source; a room's echoes of the reported talker scatter, and a talker's frames gather at
+their delay even while some echoes scatter beside them). The talker it took over from takes it back
 within ``SECOND_RETURN_S`` only if their frames weigh clearly more (``SECOND_RETURN_RATIO``):
 in a long overlap of two voices of one level the report does not flip at every syllable.
 Frames are weighed as they are accumulated: by their share of new power (the precedence
@@ -36,7 +37,8 @@ SECOND_KEEP_SAMPLES = 1.5  # ... this close to the reported delay, with the repo
 SECOND_COHERENCE = 0.3  # frames less coherent than this are counted by no one
 SECOND_MIN_FRAMES = 5  # agreeing coherent frames (age-weighted) before the second takes over
 SECOND_RATIO = 0.5  # their weight over that of the frames agreeing with the reported delay
-SECOND_SPREAD_SAMPLES = 1.5  # the second evidence's frames peak this close together at most
+SECOND_CONCENTRATION = 0.8  # of the recent frames' weight away from the reported delay, the
+# share that must agree with the second delay (pyroomacoustics rooms, docs/audio.md)
 SECOND_MEMORY_S = 0.2  # forgetting time of the second evidence and of the frame counts
 SECOND_RETURN_S = 1.0  # for this long after a takeover, the talker taken over from ...
 SECOND_RETURN_RATIO = 2.0  # ... takes the report back only with this ratio (no ping-pong)
@@ -166,7 +168,7 @@ class SecondTalker:
         corr[near] = -np.inf  # the second talker's peak, away from the reported one's
         tau = float(search.lags_s[int(corr.argmax())])
         self.tau_s = tau
-        if self.evidence.lag_spread_s() * self.fs > SECOND_SPREAD_SAMPLES:
+        if not concentrated(self._frames[:self._held], tau, reported_tau_s, self.fs):
             return False  # scattered frames: echoes rather than a talker
         back = (self._return_left_s > 0.0 and self.taken_from_s is not None
                 and abs(tau - self.taken_from_s) * self.fs <= SECOND_AGREE_SAMPLES)
@@ -190,6 +192,19 @@ class SecondTalker:
 def _in_order_sum(x: np.ndarray) -> float:
     """0 plus each value in turn, oldest first (as a running total would)."""
     return float(np.add.accumulate(x)[-1]) if x.size else 0.0
+
+
+def concentrated(frames: np.ndarray, second_tau_s: float, reported_tau_s: float, fs: float,
+                 share: float = SECOND_CONCENTRATION) -> bool:
+    """Whether, of the coherent recent frames ((own peak lag s, coherence, weight, age
+    factor) rows, the weight aged) that peak away from the reported delay, at least
+    ``share`` of the weight agrees with the second delay: one talker there, not echoes."""
+    lag, w = frames[:, 0], frames[:, 2]
+    counted = ~(frames[:, 1] < SECOND_COHERENCE)
+    away = counted & (np.abs(lag - reported_tau_s) * fs > SECOND_LAG_SAMPLES)
+    total = _in_order_sum(w[away])
+    agree = _in_order_sum(w[away & (np.abs(lag - second_tau_s) * fs <= SECOND_AGREE_SAMPLES)])
+    return total > 0.0 and agree >= share * total
 
 
 def takes_over(frames: Sequence[tuple[float, float, float, float]] | np.ndarray,

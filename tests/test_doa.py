@@ -291,3 +291,10 @@ def test_bench_doa_runs_and_reports(cfg: RobotConfig) -> None:
     assert {"bias_deg", "raw_bias_deg", "z_rms", "z_median_abs"} <= set(cal)
     assert all("calibration" in c for c in result["conditions"])
     assert any("calibration per 20 ms block" in line for line in text)
+    # one room of two overlapping talkers (half the trials), both trackers timed on it
+    assert result["overlaps"]["rooms"] == 1 and result["single_talker_takeovers"] >= 0
+    for key in ("second_talker", "without_second_talker"):
+        f = result["overlaps"][key]
+        assert f["never"] == 1 or 0.0 < f["onset_median_s"] <= f["onset_p90_s"]
+    assert any("overlapping talkers" in line for line in text)
+    assert bench_doa(cfg, trials=1, seed=3, vad=False, overlaps=0)["overlaps"] is None

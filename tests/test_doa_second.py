@@ -11,9 +11,11 @@ import pytest
 from app.sim.signals import speech_like
 from perception.doa import DoaTracker
 from perception.doa_evidence import (
+    SECOND_CONCENTRATION,
     SECOND_MIN_FRAMES,
     Evidence,
     SecondTalker,
+    concentrated,
     takes_over,
 )
 from perception.vad import VoiceActivityDetector
@@ -44,6 +46,21 @@ def test_takes_over_needs_enough_agreeing_frames_and_their_weight() -> None:
     assert not takes_over(elsewhere, new, old, FS)
     older = [(lag, coh, w * 0.1, age * 0.1) for lag, coh, w, age in enough]
     assert not takes_over(older, new, old, FS)  # aged frames count less than fresh ones
+
+
+def test_a_second_talker_gathers_most_of_the_weight_away_from_the_report() -> None:
+    """A cluster at the second delay with a few echoes scattered beside it is a talker (the
+    echoes would widen a spread of all the frames away from the report); echoes scattered
+    alike are not; frames near the reported delay, and incoherent ones, do not count."""
+    old, new = 3.0 / FS, -4.0 / FS
+    talker = _frames(-4.0, 9) + _frames(-4.5, 4) + _frames(6.0, 1) + _frames(-1.0, 1)
+    assert concentrated(np.array(talker), new, old, FS)  # 13 of 15 agree: 0.87
+    echoes = _frames(-4.0, 4) + _frames(-1.0, 3) + _frames(6.5, 3) + _frames(-6.5, 3)
+    assert not concentrated(np.array(echoes), new, old, FS)  # 4 of 13
+    share = 0.5 * (SECOND_CONCENTRATION + 1.0)
+    reported = _frames(-4.0, 9) + _frames(3.5, 50) + _frames(6.5, 1, coherence=0.1)
+    assert concentrated(np.array(reported), new, old, FS, share)
+    assert not concentrated(np.array(_frames(3.0, 5)), new, old, FS)  # nothing away
 
 
 def test_evidence_ages_and_keeps_its_statistics() -> None:

@@ -24,6 +24,7 @@ from app.bench.doa_calibration import (
     espeak_available,
     speech_signal,
 )
+from app.bench.doa_overlap import bench_overlaps, overlap_lines
 from app.sim.signals import NOISES, noise, speech_like
 from config import RobotConfig
 from hardware.clock import stopwatch_s
@@ -101,9 +102,10 @@ def _pra_estimate(pra, name: str, x: np.ndarray, voiced: np.ndarray, mics: np.nd
 
 
 def _ours(x: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                    list[float]]:
+                                                    list[float], int]:
     """Our VAD + tracker over 20 ms blocks: the cone angles of the voiced blocks, their raw
-    angles (before the broadside correction), their sigmas, and the tracker's step times (ms)."""
+    angles (before the broadside correction), their sigmas, the tracker's step times (ms) and
+    its second talker's takeovers (on one talker: each a false one)."""
     from perception.doa import DoaTracker
     from perception.vad import VoiceActivityDetector
 
@@ -120,7 +122,7 @@ def _ours(x: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.n
             angles.append(est.cone_angle_rad)
             raw.append(est.cone_angle_rad - est.bias_rad)
             sigmas.append(est.sigma_rad)
-    return np.array(angles), np.array(raw), np.array(sigmas), times
+    return np.array(angles), np.array(raw), np.array(sigmas), times, tracker.takeovers
 
 
 def _stats(errors_deg: list[float]) -> dict:
@@ -133,7 +135,7 @@ def _stats(errors_deg: list[float]) -> dict:
 
 
 def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
-              sources: tuple[str, ...] | None = None) -> dict:
+              sources: tuple[str, ...] | None = None, overlaps: int | None = None) -> dict:
     """``trials`` simulated utterances spread over RT60 x SNR conditions and speech
     ``sources`` (by default ``speech_like`` and, if installed, espeak-ng, taking turns after
     each round of conditions); per method and condition the median and 90th percentile of the
@@ -143,7 +145,9 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
     Methods: ``ours`` (the median of the tracker's answers over the utterance's voiced blocks),
     ``ours_block`` (every voiced 20 ms block on its own: what the belief receives),
     and pyroomacoustics' SRP, NormMUSIC and TOPS over the utterance's voiced frames. Also the
-    tracker's time per 20 ms block; with ``vad`` also ``bench_vad``'s figures.
+    tracker's time per 20 ms block and its false takeovers by a second talker; with ``vad``
+    also ``bench_vad``'s figures; ``overlaps`` (None: half of ``trials``, 0: none) rooms of
+    two talkers overlapping (``app.bench.doa_overlap``).
     """
     pra = _import_pra()
     spacing = cfg.microphones.spacing_m
@@ -158,6 +162,7 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
     measured: dict[tuple, list[float]] = {c: [] for c in conditions}
     failures = {m: 0 for m in PRA_METHODS}
     times: list[float] = []
+    takeovers = 0
     t_start = stopwatch_s()
     for k in range(max(1, trials)):
         cond = conditions[k % len(conditions)]
@@ -168,8 +173,9 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
         x, voiced, mics, rt = simulate_room(rng, spacing, cond[0], cond[1], azimuth, distance,
                                             speech=talk)
         measured[cond].append(rt)
-        angles, raw, sigmas, step_ms = _ours(x, spacing)
+        angles, raw, sigmas, step_ms, taken = _ours(x, spacing)
         times.extend(step_ms)
+        takeovers += taken
         for store, values in zip(blocks[cond][source],
                                  (angles - azimuth, raw - azimuth, sigmas,
                                   np.full(angles.size, azimuth)), strict=True):
@@ -186,6 +192,7 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
             except Exception:  # a method that breaks on two microphones is counted
                 failures[name] += 1
     overall = {m: _stats([e for c in conditions for e in errors[c][m]]) for m in methods}
+    rooms = max(1, trials) // 2 if overlaps is None else overlaps
 
     def calib(cs: list[tuple], names: tuple[str, ...]) -> dict:
         cols = [np.concatenate([np.asarray(blocks[c][s][i], dtype=float) for c in cs
@@ -210,6 +217,8 @@ def bench_doa(cfg: RobotConfig, trials: int, seed: int, vad: bool = True,
         ],
         "pra_failures": failures,
         "block_ms": {"median": float(np.median(times)), "p90": float(np.percentile(times, 90))},
+        "single_talker_takeovers": takeovers,
+        "overlaps": bench_overlaps(cfg, rooms, seed) if rooms > 0 else None,
         "seconds": stopwatch_s() - t_start,
         "goals": GOALS,
         "vad": bench_vad(seed) if vad else None,
@@ -341,6 +350,11 @@ def lines(result: dict) -> list[str]:
     out.append(f"tracker time per 20 ms block: median {b['median']:.3f} ms, p90 {b['p90']:.3f} ms"
                f" (goal <= {g['block_ms']:g} ms); goal error median <= {g['median_deg']:g} deg,"
                f" p90 <= {g['p90_deg']:g} deg")
+    if "single_talker_takeovers" in result:
+        out.append(f"second talker's takeovers on a single talker (false): "
+                   f"{result['single_talker_takeovers']} in {result['trials']} utterances")
+    if result.get("overlaps"):
+        out.extend(overlap_lines(result["overlaps"]))
     failed = {k: v for k, v in result["pra_failures"].items() if v}
     if failed:
         out.append("pyroomacoustics failures: " + ", ".join(f"{k} {v}" for k, v in failed.items()))
