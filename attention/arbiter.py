@@ -54,6 +54,7 @@ class PersonLike(Protocol):
     unseen_speaker: bool
     voice_onset_s: float
     last_voice_s: float
+    mouth_only: bool
     velocity_m_s: tuple[float, float, float]
     covariance: tuple[tuple[float, float, float], ...]
 
@@ -214,9 +215,11 @@ class Arbiter:
         """Who has the floor: among the speaking people (those heard within ``VOICING_S``
         first, and of them those whose speech has lasted ``speaker_confirm_s``; then the
         visible ones if any, an unseen voice only if none), the one whose speech began last,
-        counted once it has lasted ``speaker_confirm_s``; the focus keeps it unless another
-        began later. A visible face marked speaking for a few blocks (by its mouth, say) does
-        not take the floor from a voice that has lasted."""
+        counted once it has lasted ``speaker_confirm_s`` (``mouth_confirm_s`` for a run only
+        a moving mouth credits: a still face's mouth can score like a talking one for a
+        moment); the focus keeps it unless another began later. A visible face marked
+        speaking for a few blocks (by its mouth, say) does not take the floor from a voice
+        that has lasted."""
         speakers = [q for q in people.values() if q.speaking]
         if not speakers:
             return None
@@ -226,8 +229,8 @@ class Arbiter:
             times counts as lasted)."""
             if not math.isfinite(q.last_voice_s):
                 return True
-            return q.last_voice_s - q.voice_onset_s + STAMP_TOLERANCE_S \
-                >= self.p.speaker_confirm_s
+            confirm = self.p.mouth_confirm_s if q.mouth_only else self.p.speaker_confirm_s
+            return q.last_voice_s - q.voice_onset_s + STAMP_TOLERANCE_S >= confirm
 
         # heard just now; a person known to speak but with no times counts as heard now
         voicing = [q for q in speakers

@@ -74,7 +74,8 @@ class PersonEstimate:
     ``covariance``); such a hypothesis stays 'tentative' until a face takes it over.
     ``voice_onset_s``: when its current (or last) run of speech began (its first block's
     start), ``last_voice_s`` the end of its last voiced block credited to it (-inf: never
-    heard)."""
+    heard); ``mouth_only``: that run is credited so far only for a mouth seen moving while
+    another's voice was heard, never by the voice's direction."""
 
     track_id: int
     stamp_s: float
@@ -88,6 +89,7 @@ class PersonEstimate:
     unseen_speaker: bool
     voice_onset_s: float = -math.inf
     last_voice_s: float = -math.inf
+    mouth_only: bool = False
 
     @property
     def sigma_m(self) -> float:
@@ -345,7 +347,7 @@ class Belief(LifeCycleSteps):
             status=tr.status, speaking=t_s <= tr.speaking_until_s,
             first_seen_s=tr.first_seen_s, last_seen_s=tr.last_seen_s,
             unseen_speaker=tr.unseen_speaker, voice_onset_s=tr.voice_onset_s,
-            last_voice_s=tr.last_voice_s)
+            last_voice_s=tr.last_voice_s, mouth_only=tr.mouth_only)
 
     def persons(self, t_s: float) -> list[PersonEstimate]:
         """Every live track predicted to ``t_s`` (the stored state is not changed; a track

@@ -79,6 +79,9 @@ class VoiceSteps:
         if m.stamp_s > tr.speaking_until_s:
             tr.voice_onset_s = m.stamp_s - half
             self.counts["voice_onsets"] += 1
+            tr.mouth_only = not cone
+        elif cone:
+            tr.mouth_only = False
         tr.last_voice_s = m.stamp_s + half
         tr.speaking_until_s = m.stamp_s + self.settings.speaking_hold_s
         if cone:

@@ -64,6 +64,8 @@ class Arbiter:
     glance_s: float = field(0.7, gt=0)
     glance_during_speech: bool = False  # true: glances while someone speaks too
     speaker_confirm_s: float = field(0.1, ge=0)  # speech this long takes the floor
+    # ... and this long if only a moving mouth says so (no voice from that direction yet)
+    mouth_confirm_s: float = field(0.5, ge=0)
     explain_every_s: float = field(45.0, ge=0)  # 0: only when asked
     explain_s: float = field(3.0, gt=0)
     predict_max_s: float = field(0.25, ge=0)  # the gaze target predicted at most this far

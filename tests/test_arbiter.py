@@ -24,6 +24,7 @@ class Person:
     unseen_speaker: bool = False
     voice_onset_s: float = -math.inf
     last_voice_s: float = -math.inf
+    mouth_only: bool = False
     velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     covariance: tuple[tuple[float, float, float], ...] = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0),
                                                           (0.0, 0.0, 0.01))
@@ -243,6 +244,26 @@ def test_a_new_speaker_takes_the_gaze_at_once() -> None:
     first = next(t for t, d in steps if d.gaze.track_id == 2)
     assert first - 4.0 <= confirm + 0.08 + 1e-9  # within one arbiter period of confirmation
     assert all(d.gaze.track_id == 2 for t, d in steps if t > first)
+
+
+def test_a_run_only_a_moving_mouth_credits_takes_the_floor_after_the_mouth_confirm_time(
+) -> None:
+    """B is marked speaking while A's voice fills the direction, for B's mouth alone: the
+    gaze stays on A until B's run has lasted ``mouth_confirm_s`` (a still face's mouth can
+    score like a talking one for a moment), then goes to B; once the voice's direction
+    credits B too, the ordinary confirm time applies."""
+    arb = arbiter(glance_after_s=100.0)
+    mouth = arb.p.mouth_confirm_s
+    assert mouth > arb.p.speaker_confirm_s
+    run(arb, lambda t: [talking(A, 0.0, t), B], 0.0, 3.0)
+    steps = run(arb, lambda t: [talking(A, 0.0, t), replace(talking(B, 3.0, t),
+                                                             mouth_only=True)], 3.0, 4.0)
+    first = next(t for t, d in steps if d.gaze.track_id == 2)
+    assert 3.0 + mouth - 1e-9 <= first <= 3.0 + mouth + 0.08 + 1e-9
+    arb = arbiter(glance_after_s=100.0)
+    run(arb, lambda t: [talking(A, 0.0, t), B], 0.0, 3.0)
+    steps = run(arb, lambda t: [talking(A, 0.0, t), talking(B, 3.0, t)], 3.0, 4.0)
+    assert next(t for t, d in steps if d.gaze.track_id == 2) < 3.0 + mouth - 1e-9
 
 
 def test_a_new_speaker_takes_the_floor_when_stamps_summed_in_blocks_fall_short() -> None:

@@ -411,3 +411,8 @@ def test_a_face_seen_talking_is_speaking_too_while_another_voice_fills_the_direc
     assert b.person(anna, t).speaking and b.person(ben, t).speaking
     assert b.person(ben, t).voice_onset_s > b.person(anna, t).voice_onset_s
     assert b.counts["unseen_speakers"] == 0
+    # his run is his mouth's alone (the arbiter confirms it longer), until the voice's
+    # direction is his too
+    assert b.person(ben, t).mouth_only and not b.person(anna, t).mouth_only
+    t = conversation(b, t, [(BEN, 0.3)], mouths=lambda _t: {0: 0.3, 1: 0.8})
+    assert b.person(ben, t).speaking and not b.person(ben, t).mouth_only
