@@ -35,7 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="mouth: extra sensor noise, grey levels (standard deviation)")
     p.add_argument("--closed-loop", dest="closed_loop", action="store_true",
                    help="mouth: also run the bundled photo world closed loop")
-    p.add_argument("--trials", type=int, default=40, help="doa: simulated rooms")
+    p.add_argument("--trials", type=int, default=40,
+                   help="doa: simulated rooms of one talker (and half as many of two "
+                   "overlapping talkers)")
     p.add_argument("--log-seconds", dest="seconds_log", type=float, default=60.0,
                    help="replay: seconds of the bundled world to record and replay")
     p.add_argument("--seed", type=int, default=0, help="doa, av: seed of the simulated rooms")
