@@ -104,8 +104,11 @@ class VoiceSteps:
         (a run of ``into`` still going on when ``gone``'s began is the same run) and its share
         of the voice attribution. Without it the person would be speaking with no onset."""
         if gone.last_voice_s > -math.inf:  # heard
+            joined = into.speaking_until_s >= gone.voice_onset_s
             into.voice_onset_s = min(into.voice_onset_s, gone.voice_onset_s) \
-                if into.speaking_until_s >= gone.voice_onset_s else gone.voice_onset_s
+                if joined else gone.voice_onset_s
+            # the run is a mouth's alone only if no part of it was the voice's direction's
+            into.mouth_only = gone.mouth_only and (into.mouth_only or not joined)
             into.last_voice_s = max(into.last_voice_s, gone.last_voice_s)
             into.speaking_until_s = max(into.speaking_until_s, gone.speaking_until_s)
         self.voices.merge(gone.id, into.id)

@@ -23,7 +23,7 @@ from attention.measurement_models import (
     face_jacobian,
     face_residual,
 )
-from attention.track import transition
+from attention.track import Track, transition
 from attention.visibility import CameraView, camera_view
 from config import load_config
 from gaze.kinematics import GazeAngles
@@ -807,3 +807,22 @@ def test_a_speaker_taken_over_by_a_face_and_found_again_keeps_their_speech() -> 
     assert q.track_id == p.track_id and q.speaking
     assert (q.voice_onset_s, q.last_voice_s) == (h.voice_onset_s, h.last_voice_s)
     assert h.track_id not in b.voices.posterior and b.voices.posterior[p.track_id] > 0.0
+
+
+def test_a_carried_run_of_speech_is_a_mouths_alone_only_if_no_part_was_the_voices() -> None:
+    """One person's two tracks join their speech: the run stays mouth-only (a longer confirm
+    for the floor) only if both parts were; a run of the gone track alone keeps its own."""
+    b, _ = confirmed_at(AHEAD)
+
+    def track(onset_s: float, until_s: float, mouth_only: bool) -> Track:
+        tr = Track(90, 0.0, np.zeros(3), np.eye(3), np.eye(3), 5)
+        tr.voice_onset_s, tr.last_voice_s, tr.speaking_until_s = onset_s, until_s, until_s
+        tr.mouth_only = mouth_only
+        return tr
+
+    for into_mouth, gone_mouth, joined, expected in [
+            (True, True, True, True), (True, False, True, False), (False, True, True, False),
+            (False, True, False, True), (True, False, False, False)]:
+        into = track(1.0, 2.0 if joined else 1.5, into_mouth)
+        b._carry_voice(track(1.8, 2.2, gone_mouth), into)
+        assert into.mouth_only is expected
