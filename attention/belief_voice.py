@@ -11,11 +11,9 @@ import numpy as np
 
 from attention.measurement_models import cone_angle
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track
-from attention.voice import RESET_S, VoiceAttribution, fresh_mouth, mouth_odds, visible
+from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
 from config.behaviour import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement
-
-MOUTH_REJOIN_S = RESET_S  # a voice paused this long: a mouth's credit is a run of its own
 
 
 def side_of(x: np.ndarray, m: SoundMeasurement) -> float:
@@ -78,11 +76,7 @@ class VoiceSteps:
         from the first one's start to the last one's end: five 20 ms blocks are 100 ms of
         speech."""
         half = 0.5 * m.duration_s
-        # a moving mouth after the track's voice paused begins a run of its own (a mouth's
-        # alone), rather than carrying on the voice's older run and its claim to the floor
-        reopened = not cone and not tr.mouth_only \
-            and m.stamp_s - half - tr.last_voice_s > MOUTH_REJOIN_S
-        if m.stamp_s > tr.speaking_until_s or reopened:
+        if m.stamp_s > tr.speaking_until_s:
             tr.voice_onset_s = m.stamp_s - half
             self.counts["voice_onsets"] += 1
             tr.mouth_only = not cone

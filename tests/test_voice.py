@@ -416,19 +416,3 @@ def test_a_face_seen_talking_is_speaking_too_while_another_voice_fills_the_direc
     assert b.person(ben, t).mouth_only and not b.person(anna, t).mouth_only
     t = conversation(b, t, [(BEN, 0.3)], mouths=lambda _t: {0: 0.3, 1: 0.8})
     assert b.person(ben, t).speaking and not b.person(ben, t).mouth_only
-
-
-def test_a_moving_mouth_after_the_voice_paused_begins_a_run_of_its_own() -> None:
-    """Ben talked (the direction his), then anna; half a second after ben's last block, while
-    the direction is still anna's, ben's mouth is seen moving: a new run, his mouth's alone
-    (its own onset, which the arbiter confirms longer), not his old run going on within the
-    speaking hold with its claim to the floor."""
-    b, t = two_people()
-    ben = track_near(b, BEN, t).track_id
-    t = conversation(b, t, [(BEN, 0.5)], mouths=lambda _t: {0: 0.3, 1: 0.7})
-    first = b.person(ben, t).voice_onset_s
-    assert not b.person(ben, t).mouth_only
-    t = conversation(b, t, [(ANNA, 0.5)], mouths=lambda _t: {0: 0.7, 1: 0.3})
-    t = conversation(b, t, [(ANNA, 0.2)], mouths=lambda _t: {0: 0.7, 1: 0.8})
-    p = b.person(ben, t)
-    assert p.speaking and p.mouth_only and p.voice_onset_s > first + 0.9
