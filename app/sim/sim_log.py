@@ -21,7 +21,6 @@ class SimLog:
     joints: ThinnedSeries[tuple[float, dict[str, float]]] = field(
         default_factory=ThinnedSeries)
     focus: list[tuple[float, str | None]] = field(default_factory=list)  # when it changed
-    first_visible: dict[str, float] = field(default_factory=dict)
     # who was in some camera's view, each time that changed (frame times)
     in_view: list[tuple[float, frozenset[str]]] = field(default_factory=list)
     first_eye_command: dict[str, float] = field(default_factory=dict)
@@ -44,6 +43,15 @@ class SimLog:
         """The people in some camera's view in the frames taken at ``t_s``."""
         if not self.in_view or self.in_view[-1][1] != names:
             self.in_view.append((t_s, names))
+
+    @property
+    def first_visible(self) -> dict[str, float]:
+        """When each person was first in some camera's view (a change ``in_view`` records)."""
+        out: dict[str, float] = {}
+        for t_s, names in self.in_view:
+            for name in names:
+                out.setdefault(name, t_s)
+        return out
 
 
 @dataclass(frozen=True)

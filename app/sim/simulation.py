@@ -215,7 +215,6 @@ class Simulation:
                 if person.name not in seen and project_face(
                         model, pose, person.position_m, person.face_width_m) is not None:
                     seen.add(person.name)
-                    self.log.first_visible.setdefault(person.name, t)
         self.log.saw(t, frozenset(seen))
         return frames, found
 
