@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from app.bench.doa_overlap import reached_s
 from app.sim.signals import speech_like
 from perception.doa import DoaTracker
 from perception.doa_evidence import (
@@ -131,30 +132,14 @@ def _room_two(rt60_s: float, seed: int, snr_db: float = 20.0) -> np.ndarray:
     return x + rng.standard_normal(x.shape) * math.sqrt(power / 10 ** (snr_db / 10))
 
 
-def _reached_s(x: np.ndarray, second_talker: bool, azimuth_deg: float, after_s: float
-               ) -> float:
-    """When the tracker first reports a voiced block within 5 deg of ``azimuth_deg`` after
-    ``after_s`` (inf: never)."""
-    vad = VoiceActivityDetector(FS, block_s=BLOCK / FS)
-    tracker = DoaTracker(SPACING, FS, second_talker=second_talker)
-    for i in range(0, x.shape[0] - BLOCK + 1, BLOCK):
-        voiced = vad.step(x[i:i + BLOCK]).voiced
-        est = tracker.step(x[i:i + BLOCK], voiced)
-        t_s = (i + BLOCK) / FS
-        if t_s > after_s and voiced and abs(math.degrees(est.cone_angle_rad)
-                                            - azimuth_deg) < 5.0:
-            return t_s
-    return math.inf
-
-
 @pytest.mark.slow  # seven simulated reverberant rooms (~27 s on a loaded machine)
 def test_a_talker_who_begins_in_an_overlap_is_reported_sooner_in_a_room() -> None:
     """In reverberant rooms, a talker who begins while the last one still talks is reported
     sooner with the second track than by the accumulated evidence turning over alone."""
     rooms = [_room_two(rt60, seed) for rt60, seed in
              [(0.6, 1), (0.6, 2), (0.4, 3), (0.4, 0), (0.6, 4), (0.4, 5), (0.6, 6)]]
-    with_second = [_reached_s(x, True, -40.0, 1.0) for x in rooms]
-    without = [_reached_s(x, False, -40.0, 1.0) for x in rooms]
+    with_second = [reached_s(x, SPACING, -40.0, 1.0, True) for x in rooms]
+    without = [reached_s(x, SPACING, -40.0, 1.0, False) for x in rooms]
     assert all(w <= o for w, o in zip(with_second, without))
     assert sum(with_second) <= sum(without) - 0.3  # measured: 0.40 s sooner in all
 
