@@ -261,7 +261,7 @@ def test_feed_bag_gives_the_span_of_the_bag(media, tmp_path: Path) -> None:
 
 
 def test_raw_encodings_decode_to_bgr() -> None:
-    from app.logs.bag_reader import RawImage
+    from app.logs.bag_images import RawImage
 
     bgr = np.random.default_rng(0).integers(0, 255, (4, 5, 3), dtype=np.uint8)
     padded = np.zeros((4, 16), np.uint8)  # rows padded to a step of 16 bytes

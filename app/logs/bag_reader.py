@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from app.logs.bag_audio import (
@@ -31,20 +30,13 @@ from app.logs.bag_audio import (
     audio_info_problem,
     audio_samples,
 )
-from app.logs.messages import NS_PER_S, EncodedImage, JointsMsg
+from app.logs.bag_images import IMAGE_TYPES, image_of
+from app.logs.messages import NS_PER_S, JointsMsg
 from app.logs.ros_types import bag_typestore
 from app.logs.writer import MAGIC, LogMessage
 
-IMAGE = "sensor_msgs/msg/Image"
-COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
 JOINT_STATE = "sensor_msgs/msg/JointState"
-IMAGE_TYPES = (IMAGE, COMPRESSED_IMAGE)
 REORDER_S = 0.5  # header stamps may trail the log time by this much
-_RAW_ENCODINGS = {"bgr8": (3, None), "rgb8": (3, cv2.COLOR_RGB2BGR),
-                  "bgra8": (4, cv2.COLOR_BGRA2BGR), "rgba8": (4, cv2.COLOR_RGBA2BGR),
-                  "mono8": (1, cv2.COLOR_GRAY2BGR), "8UC1": (1, cv2.COLOR_GRAY2BGR),
-                  "8UC3": (3, None)}
-
 
 class BagError(Exception):
     """A bag that cannot be read as asked (not a bag, a missing topic): one line."""
@@ -90,33 +82,6 @@ class BagTopics:
     def as_dict(self) -> dict[str, str | None]:
         return {**self.cameras, "audio": self.audio, "audio_info": self.audio_info,
                 "joints": self.joints}
-
-
-@dataclass(frozen=True)
-class RawImage:
-    """A ``sensor_msgs/Image`` still as its bytes, for converting where it is used."""
-
-    height: int
-    width: int
-    encoding: str
-    step: int
-    data: np.ndarray  # uint8
-
-    def decode(self) -> np.ndarray:
-        """The BGR image; raises ValueError for an encoding not read or a short buffer."""
-        if self.encoding not in _RAW_ENCODINGS:
-            raise ValueError(f"image encoding {self.encoding!r} not read (only "
-                             + ", ".join(_RAW_ENCODINGS) + ")")
-        channels, conversion = _RAW_ENCODINGS[self.encoding]
-        row = self.width * channels
-        step = self.step or row
-        if step < row or self.data.size < step * self.height:
-            raise ValueError(f"{self.encoding} image of {self.width}x{self.height} "
-                             f"needs {step * self.height} bytes, has {self.data.size}")
-        rows = self.data[: step * self.height].reshape(self.height, step)[:, :row]
-        image = rows.reshape(self.height, self.width, channels)
-        return (np.ascontiguousarray(image) if conversion is None
-                else cv2.cvtColor(image, conversion))
 
 
 def _stamp_ns(msg: Any, log_time_ns: int) -> int:
@@ -318,7 +283,7 @@ class BagReader:
                     yield ns, log_ns, LogMessage("/joints", stamp_s, JointsMsg(
                         stamp_s, tuple(msg.name), tuple(float(p) for p in msg.position)))
                     continue
-                image = self._image(msg)
+                image = image_of(msg, msg.__msgtype__)
                 if decode_images:
                     try:
                         image = image.decode()
@@ -329,13 +294,6 @@ class BagReader:
                                              image)
 
         yield from _reordered(items())
-
-    @staticmethod
-    def _image(msg: Any) -> EncodedImage | RawImage:
-        data = np.asarray(msg.data, dtype=np.uint8)
-        if msg.__msgtype__ == COMPRESSED_IMAGE:
-            return EncodedImage(data)
-        return RawImage(int(msg.height), int(msg.width), str(msg.encoding), int(msg.step), data)
 
     def _pcm(self, msg: Any, info: Any) -> tuple[np.ndarray, float]:
         """One audio message's samples, (n, channels) float32, and their rate."""

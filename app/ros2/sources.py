@@ -25,7 +25,8 @@ from app.logs.bag_audio import (
     audio_info_problem,
     audio_samples,
 )
-from app.logs.bag_reader import COMPRESSED_IMAGE, IMAGE, RawImage
+from app.logs.bag_images import COMPRESSED_IMAGE, IMAGE, IMAGE_TYPES, image_of
+from app.logs.messages import EncodedImage
 from app.ros2.dds import Node, publishers
 from hardware.clock import Clock
 from perception.camera import CameraError, Frame, FrameSlot, FrameSource
@@ -39,7 +40,7 @@ def image_type(topic: str, announced: list[str]) -> str:
     """The image type of ``topic``: the one its publisher announces, else by the suffix
     rule (``.../compressed``: CompressedImage, else Image)."""
     for ros_type in announced:
-        if ros_type in (IMAGE, COMPRESSED_IMAGE):
+        if ros_type in IMAGE_TYPES:
             return ros_type
     if announced:
         return announced[0]  # not an image: refused
@@ -47,14 +48,13 @@ def image_type(topic: str, announced: list[str]) -> str:
 
 
 def decode_image(msg: Any, ros_type: str) -> np.ndarray | None:
-    """A BGR image of an Image (bgr8, rgb8, mono8 and the others bag_reader reads) or a
+    """A BGR image of an Image (bgr8, rgb8, mono8 and the others `bag_images.RawImage` reads) or a
     CompressedImage (JPEG, PNG) message; None if it does not decode."""
-    data = np.asarray(msg.data, dtype=np.uint8)
-    if ros_type == COMPRESSED_IMAGE:
-        return cv2.imdecode(data, cv2.IMREAD_COLOR)
+    image = image_of(msg, ros_type)
+    if isinstance(image, EncodedImage):  # JPEG or PNG: None if it does not decode
+        return cv2.imdecode(image.jpeg, cv2.IMREAD_COLOR)
     try:
-        return RawImage(int(msg.height), int(msg.width), str(msg.encoding), int(msg.step),
-                        data).decode()
+        return image.decode()
     except ValueError:
         return None
 
@@ -88,7 +88,7 @@ class TopicCamera(FrameSource):
         if self.ros_type is None:
             self.ros_type = image_type(self.topic, publishers(self.node, self.topic,
                                                               self.discover_s))
-        if self.ros_type not in (IMAGE, COMPRESSED_IMAGE):
+        if self.ros_type not in IMAGE_TYPES:
             raise CameraError(f"camera {self.name}: {self.topic} is {self.ros_type}, not "
                               f"{IMAGE} or {COMPRESSED_IMAGE}")
         self._reader = self.node.reader(self.topic, self.ros_type, "sensor")
