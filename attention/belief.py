@@ -132,6 +132,7 @@ class Belief(LifeCycleSteps):
         self.t_s = -math.inf  # the time the belief has been brought to
         self._tracks: list[Track] = []
         self._next_id = 1
+        self._talker_change_s = -math.inf  # the direction last turned to another talker
         self._queue: list[tuple[float, int, str, tuple]] = []
         self._seq = 0
         self._newest_s = -math.inf
@@ -308,6 +309,8 @@ class Belief(LifeCycleSteps):
             return
         self.counts["sounds"] += 1
         self._advance(m.stamp_s)
+        if m.new_talker:
+            self._talker_change_s = m.stamp_s
         credit = self.voices.step(m, self._tracks)
         tr = credit.track
         for hypothesis, face in credit.merges:

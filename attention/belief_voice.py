@@ -55,6 +55,7 @@ class VoiceSteps:
     counts: dict[str, int]
     _tracks: list[Track]
     _next_id: int
+    _talker_change_s: float  # the direction tracker last turned to another talker then
 
     def _cone_update(self, tr: Track, m: SoundMeasurement) -> None:
         """Update a track with the block's cone angle; a hypothesis keeps its assumed range
@@ -76,7 +77,10 @@ class VoiceSteps:
         from the first one's start to the last one's end: five 20 ms blocks are 100 ms of
         speech."""
         half = 0.5 * m.duration_s
-        if m.stamp_s > tr.speaking_until_s:
+        # back after a pause, as the direction turned to a new talker: a new run
+        paused = (cone and m.stamp_s - half - tr.last_voice_s > self.settings.run_gap_s
+                  and self._talker_change_s > tr.last_voice_s)
+        if m.stamp_s > tr.speaking_until_s or paused:
             tr.voice_onset_s = m.stamp_s - half
             self.counts["voice_onsets"] += 1
             tr.mouth_only = not cone

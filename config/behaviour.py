@@ -28,6 +28,7 @@ class Belief:
     newcomer_area_m2: float = field(30.0, gt=0)  # a new face may be a newcomer anywhere here
     delete_sigma_m: float = field(2.5, gt=0)  # out of view: deleted when this uncertain
     speaking_hold_s: float = field(1.5, gt=0)  # a speaker stays "speaking" this long
+    run_gap_s: float = field(0.7, gt=0)  # back after this pause, to a new talker: a new run
     unseen_speaker_distance_m: float = field(2.0, gt=0)
     unseen_speaker_range_sigma_m: float = field(1.5, gt=0)
     max_view_range_m: float = field(8.0, gt=0)  # beyond this a face is not expected to be seen

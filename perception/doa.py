@@ -137,6 +137,9 @@ class DoaEstimate:
     lag_spread_s: float = 0.0  # weighted spread of the frames' own GCC peaks about their mean
     frames_eff: float = 0.0  # effective number of frames behind it: (sum w)^2 / sum w^2
     bias_rad: float = 0.0  # the broadside correction added to the raw cone angle asin(c tau / d)
+    # the tracker turned to another talker in this block (their frames agreed on another
+    # delay, or a second talker took over), not after a silence
+    new_talker: bool = False
 
 
 class DoaTracker:
@@ -296,6 +299,7 @@ class DoaTracker:
         """The direction after this block."""
         if voiced and self._quiet_s >= self.silence_reset_s:
             self._forget_evidence()  # a voice after a silence: maybe another speaker
+        new_talker = False
         frames = self._frames(samples)
         if frames.shape[0]:
             # bins outermost in memory, frames next, as a gather of the bins lays them out:
@@ -323,12 +327,14 @@ class DoaTracker:
                 mean_share = _total(share, axis=1) / share.shape[1]  # share.mean(axis=1)
                 if self._changed(lag, coherence):
                     self._forget_evidence()  # another talker: their own frames from now on
+                    new_talker = True
                 ages = age_factors(self._forget, frames.shape[0])
                 self._ev.add(weighted, ages, lag, coherence, mean_share)
                 if self.second_talker and self.second.step(
                         frames.shape[0], weighted, lag, coherence, mean_share, self._tau,
                         self.search):
                     self._take_over()
+                    new_talker = True
             elif self.second_talker:
                 self.second.step(frames.shape[0], _NONE, _NONE_1D, _NONE_1D, _NONE_1D,
                                  None, self.search)
@@ -351,7 +357,7 @@ class DoaTracker:
             angle, confidence, spread, frames_eff, ev.n, share, abs(angle - raw),
             self.spacing_m, self.c))
         return DoaEstimate(tau, angle, sigma, confidence, ev.n, ev.coh / n,
-                           share, spread, frames_eff, angle - raw)
+                           share, spread, frames_eff, angle - raw, new_talker)
 
     def _take_over(self) -> None:
         """The second talker's evidence becomes the reported one's; the second starts over."""

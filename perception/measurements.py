@@ -69,6 +69,7 @@ class SoundMeasurement:
     forward_m: Vec3
     azimuth_rad: float
     duration_s: float = 0.0  # the block's length about ``stamp_s`` (its centre); 0: not known
+    new_talker: bool = False  # the direction tracker turned to another talker with this block
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ def horizontal_azimuth_rad(cone_angle_rad: float, axis_m: Sequence[float],
 
 def sound_measurement(cfg: RobotConfig, block_stamp_s: float, cone_angle: float, sigma: float,
                       confidence: float, voiced: bool, angles: GazeAngles,
-                      duration_s: float = 0.0) -> SoundMeasurement:
+                      duration_s: float = 0.0, new_talker: bool = False) -> SoundMeasurement:
     """The measurement of one audio block: the cone angle (rad) with its standard deviation,
     placed with the microphones' pose at the block's capture time (``angles``, e.g. from
     ``JointHistory.at(block.centre_s)``)."""
@@ -69,7 +69,7 @@ def sound_measurement(cfg: RobotConfig, block_stamp_s: float, cone_angle: float,
         stamp_s=block_stamp_s, cone_angle_rad=float(cone_angle), sigma_rad=float(sigma),
         confidence=float(confidence), voiced=bool(voiced), origin_m=origin, axis_m=axis,
         forward_m=forward, azimuth_rad=horizontal_azimuth_rad(cone_angle, axis, forward),
-        duration_s=float(duration_s),
+        duration_s=float(duration_s), new_talker=bool(new_talker),
     )
 
 

@@ -190,6 +190,7 @@ def test_a_voice_after_a_silence_is_heard_afresh() -> None:
         found[reset_s] = tracker.step(second[:BLOCK], voiced=True)
     assert found[0.25].tau_s * FS == pytest.approx(-4.0, abs=0.2)
     assert found[0.25].evidence <= BLOCK / (0.008 * FS) + 1  # this block's frames alone
+    assert not found[0.25].new_talker  # after a silence: not a turn to another talker
     assert found[math.inf].evidence > 3 * found[0.25].evidence
 
 
@@ -201,14 +202,18 @@ def test_another_talker_without_a_pause_is_heard_within_a_few_frames() -> None:
     a = np.stack(_delayed_pair(rng.standard_normal(3 * FS), 3.0), axis=1)[:FS]
     b = np.stack(_delayed_pair(rng.standard_normal(3 * FS), -4.0), axis=1)
     x = np.concatenate([a, b[: FS // 2]])
-    lags = {}
+    lags, turns = {}, {}
     for frames in (8, 0):
         tracker = DoaTracker(SPACING, FS, change_frames=frames, second_talker=frames > 0)
-        out = [tracker.step(x[i:i + BLOCK], voiced=True).tau_s * FS
+        out = [tracker.step(x[i:i + BLOCK], voiced=True)
                for i in range(0, x.shape[0] - BLOCK + 1, BLOCK)]
-        lags[frames] = out[FS // BLOCK + 4]  # 100 ms into B
+        lags[frames] = out[FS // BLOCK + 4].tau_s * FS  # 100 ms into B
+        turns[frames] = [k for k, e in enumerate(out) if e.new_talker]
     assert lags[8] == pytest.approx(-4.0, abs=0.3)
     assert lags[0] > 0.0
+    # the block where the report turns to B says so, once; A's own blocks never do
+    assert len(turns[8]) == 1 and FS // BLOCK <= turns[8][0] <= FS // BLOCK + 4
+    assert turns[0] == []
 
 
 # --- the cone angle in the global frame --------------------------------------------------------

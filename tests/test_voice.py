@@ -416,3 +416,44 @@ def test_a_face_seen_talking_is_speaking_too_while_another_voice_fills_the_direc
     assert b.person(ben, t).mouth_only and not b.person(anna, t).mouth_only
     t = conversation(b, t, [(BEN, 0.3)], mouths=lambda _t: {0: 0.3, 1: 0.8})
     assert b.person(ben, t).speaking and not b.person(ben, t).mouth_only
+
+
+def test_a_voice_back_after_a_pause_as_the_direction_turns_to_it_is_a_new_run() -> None:
+    """Ben speaks, anna answers for 1 s (ben is still in his speaking hold), then the
+    direction turns to ben again: his voice after a pause over ``run_gap_s`` is a new run,
+    newer than anna's, so the floor goes back to him. Back after a short pause, or with no
+    turn of the direction (the voice credited to him again on the same cone), his run goes
+    on, its onset kept."""
+    from attention.arbiter import Arbiter
+
+    assert SETTINGS.run_gap_s < 1.0 < SETTINGS.speaking_hold_s
+
+    def back(b: Belief, t: float, turned: bool) -> float:
+        """Ben's voice for 0.2 s, its first block the direction's turn to him if ``turned``."""
+        for k in range(10):
+            t += BLOCK
+            if k % 2 == 0:
+                see(b, (ANNA, BEN), t)
+            b.update_sound(dataclasses.replace(
+                sound_measurement(CFG, LOOK_UP, BEN, t, 0.03, 0.0), new_talker=turned and k == 0))
+        return t
+
+    b, t = two_people()
+    ben = track_near(b, BEN, t).track_id
+    anna = track_near(b, ANNA, t).track_id
+    t = conversation(b, t, [(BEN, 0.4), (ANNA, 0.25)])
+    first = b.person(ben, t).voice_onset_s
+    t = back(b, t, turned=True)  # after a pause shorter than run_gap_s
+    assert b.person(ben, t).voice_onset_s == first
+    arbiter = Arbiter(CFG)
+    for turned in (False, True):
+        t = conversation(b, t, [(ANNA, 1.0)])
+        assert b.person(ben, t).speaking  # held: silent for less than speaking_hold_s
+        assert b.person(anna, t).voice_onset_s > first
+        assert arbiter.step(t, b.persons(t)).gaze.track_id == anna
+        t = back(b, t, turned)
+        newer = b.person(ben, t).voice_onset_s > b.person(anna, t).voice_onset_s
+        assert newer == turned
+        d = arbiter.step(t, b.persons(t))
+        assert d.gaze.track_id == (ben if turned else anna)
+    assert d.gaze.reason == "speaking"

@@ -105,7 +105,7 @@ class Pipeline:
                                  angles)
             self.sound = sound_measurement(
                 self.cfg, block.centre_s, est.cone_angle_rad, math.hypot(est.sigma_rad, turn),
-                est.confidence, True, angles, block.duration_s)
+                est.confidence, True, angles, block.duration_s, est.new_talker)
             self.belief.update_sound(self.sound)
             onsets = self.belief.counts["voice_onsets"]
             confirm = self.cfg.attention.arbiter.speaker_confirm_s
