@@ -74,6 +74,9 @@ class Credit:
     start_unseen: bool
     merges: tuple[tuple[Track, Track], ...]
     also: tuple[Track, ...] = ()  # visible faces talking too, by their mouths
+# a hypothesis goes over to a face only this near the voice's cone, however wide the block's
+# sigma (a turning head widens it by the turn: any face in view would fit the gate then)
+MERGE_MAX_RAD = math.radians(10.0)
 
 
 def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
@@ -155,10 +158,12 @@ class VoiceAttribution:
         self._last_s = m.stamp_s
         post = {ELSEWHERE: prior[ELSEWHERE] * _UNIFORM**TEMPERING}
         fits: dict[int, float] = {}
+        off: dict[int, float] = {}  # the cone angle's residual under each track, rad
         liks: dict[int, float] = {}
         for tr in tracks:
             d2, var = cone_fit(tr, m)
             fits[tr.id] = d2
+            off[tr.id] = math.sqrt(d2 * var)
             lik = cone_likelihood(d2, var)
             score = fresh_mouth(tr, m.stamp_s)
             if score is not None:
@@ -178,7 +183,7 @@ class VoiceAttribution:
             self._elsewhere_run = 0
         credited = best if best is not None and lead >= s.credit_probability else None
         faces = [tr for tr in tracks if visible(tr, m.stamp_s) and fits[tr.id] <= s.gate
-                 and not mouth_still(tr, m.stamp_s)]
+                 and off[tr.id] <= MERGE_MAX_RAD and not mouth_still(tr, m.stamp_s)]
         # into the face that best explains the block, its mouth counted: of two faces on
         # nearly one cone, the one seen talking, not merely the nearer cone
         merges = tuple(

@@ -457,3 +457,36 @@ def test_a_voice_back_after_a_pause_as_the_direction_turns_to_it_is_a_new_run() 
         d = arbiter.step(t, b.persons(t))
         assert d.gaze.track_id == (ben if turned else anna)
     assert d.gaze.reason == "speaking"
+
+
+def test_a_wide_block_does_not_merge_a_hypothesis_into_a_face_far_off_its_cone() -> None:
+    """A voice from out of view starts a hypothesis while another face is in view, 34 deg
+    off its cone; blocks whose sigma a turning head has widened (17 deg) would let that face
+    fit the gate: the hypothesis is not merged into it (``MERGE_MAX_RAD``)."""
+    from attention.voice import MERGE_MAX_RAD
+
+    b = Belief(SETTINGS)
+    speaker = (1.6, 1.1, 1.6)  # out of the wide view at LOOK_UP, 34 deg left
+    other = (2.0, 0.0, 1.5)  # straight ahead, in view
+    view = camera_view(CFG, "wide", LOOK_UP, 0.0)
+    assert not view.sees(speaker) and view.sees(other)
+    t = 0.0
+    while t < 0.4:
+        see(b, (other,), t)
+        t += DT
+    for k in range(10):
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, (other,), t)
+        hear(b, speaker, t)
+    assert b.counts["unseen_speakers"] == 1
+    wide = 0.3
+    assert math.radians(34.0) / wide < 2.0 and math.radians(34.0) > MERGE_MAX_RAD
+    for k in range(20):
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, (other,), t)
+        hear(b, speaker, t, sigma=wide)
+    assert b.counts["merged"] == 0
+    assert [p for p in b.persons(t) if p.unseen_speaker]
+    assert not track_near(b, other, t).speaking
