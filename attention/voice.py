@@ -38,6 +38,9 @@ from perception.measurements import SoundMeasurement
 ELSEWHERE = 0  # the state "a source no track explains" (track ids start at 1)
 OUTLIER_SHARE = 0.05  # of a speaker's blocks, anywhere on the cone
 TEMPERING = 0.5  # per-block likelihood exponent: blocks overlap in the tracker's memory
+# a hypothesis goes over to a face only this near the voice's cone, however wide the block's
+# sigma (a turning head widens it by the turn: any face in view would fit the gate then)
+MERGE_MAX_RAD = math.radians(10.0)
 RESET_S = 0.3  # after a silence this long the speaker is mostly open again
 MOUTH_FRESH_S = 0.3  # a mouth seen moving (or still) this recently counts
 VISIBLE_S = 0.5  # a face track seen this recently is visible
@@ -74,9 +77,6 @@ class Credit:
     start_unseen: bool
     merges: tuple[tuple[Track, Track], ...]
     also: tuple[Track, ...] = ()  # visible faces talking too, by their mouths
-# a hypothesis goes over to a face only this near the voice's cone, however wide the block's
-# sigma (a turning head widens it by the turn: any face in view would fit the gate then)
-MERGE_MAX_RAD = math.radians(10.0)
 
 
 def cone_fit(tr: Track, m: SoundMeasurement) -> tuple[float, float]:
