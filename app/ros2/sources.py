@@ -15,7 +15,6 @@ import time
 from types import SimpleNamespace
 from typing import Any
 
-import cv2
 import numpy as np
 
 from app.logs.bag_audio import (
@@ -26,7 +25,6 @@ from app.logs.bag_audio import (
     audio_samples,
 )
 from app.logs.bag_images import COMPRESSED_IMAGE, IMAGE, IMAGE_TYPES, image_of
-from app.logs.messages import EncodedImage
 from app.ros2.dds import Node, publishers
 from hardware.clock import Clock
 from perception.camera import CameraError, Frame, FrameSlot, FrameSource
@@ -50,11 +48,8 @@ def image_type(topic: str, announced: list[str]) -> str:
 def decode_image(msg: Any, ros_type: str) -> np.ndarray | None:
     """A BGR image of an Image (bgr8, rgb8, mono8 and the others `bag_images.RawImage` reads) or a
     CompressedImage (JPEG, PNG) message; None if it does not decode."""
-    image = image_of(msg, ros_type)
-    if isinstance(image, EncodedImage):  # JPEG or PNG: None if it does not decode
-        return cv2.imdecode(image.jpeg, cv2.IMREAD_COLOR)
     try:
-        return image.decode()
+        return image_of(msg, ros_type).decode()
     except ValueError:
         return None
 
