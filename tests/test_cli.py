@@ -111,6 +111,7 @@ def test_bench_decoder_json(capsys) -> None:
     assert data["errors"]["bad_crc"] > 0 and data["errors"]["garbage_bytes"] > 0
 
 
+@pytest.mark.realtime
 def test_bench_loop_json() -> None:
     proc = run_cli("bench", "loop", "--cycles", "60", "--json")
     assert proc.returncode == 0, proc.stderr
@@ -134,10 +135,16 @@ def test_bench_replay_json(capsys) -> None:
     assert data["cpu_s_per_log_s"] > 0 and data["bound_realtime_factor"] > 0
 
 
+@pytest.mark.realtime
 def test_bench_latency_json(capsys) -> None:
+    """The live pipeline finds the face and turns the eyes to it; how fast is the bench's
+    figure (its goals travel in the JSON), not this test's: a loaded machine stretches it."""
     assert main(["bench", "latency", "--trials", "1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["found"] == 1 and 0 < data["latency_ms"][0] < 1000
+    assert data["trials"] == 1 and data["found"] == 1
+    (ms,) = data["latency_ms"]
+    assert ms > 0 and data["median_ms"] == data["max_ms"] == pytest.approx(ms, abs=0.05)
+    assert (data["goal_ms"], data["goal_max_ms"]) == (40.0, 60.0)
 
 
 @pytest.mark.parametrize("command", [["simulate", "--duration", "1", "--no-video", "--out",
