@@ -326,8 +326,10 @@ class Belief(LifeCycleSteps):
         elif credit.gated:
             self._cone_update(tr, m)
         self._credit(tr, m)
+        if credit.gated:
+            tr.last_cone_s = tr.last_voice_s
         for other in credit.also:  # a second talker the voice's direction does not show
-            if other in self._tracks:
+            if other in self._tracks and not self._turned_from(other, m.stamp_s):
                 self._credit(other, m, cone=False)
 
     # --- output ------------------------------------------------------------------------

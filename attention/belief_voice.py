@@ -11,7 +11,7 @@ import numpy as np
 
 from attention.measurement_models import cone_angle
 from attention.track import MIN_COS_CONE, UNSEEN_HEIGHT_SIGMA_M, MotionModel, Track
-from attention.voice import VoiceAttribution, fresh_mouth, mouth_odds, visible
+from attention.voice import MOUTH_LAG_S, VoiceAttribution, fresh_mouth, mouth_odds, visible
 from config.behaviour import Belief as BeliefSettings
 from perception.measurements import SoundMeasurement
 
@@ -71,6 +71,17 @@ class VoiceSteps:
                 tr.reflect(m.origin_m, m.axis_m)
         tr.cap_range_sigma(m.origin_m, s.unseen_speaker_range_sigma_m)
 
+    def _turned_from(self, tr: Track, stamp_s: float) -> bool:
+        """``tr``'s run of speech, still held at ``stamp_s``, was on the voice's direction
+        for a mouth score's window (``MOUTH_LAG_S``) or longer, then the direction tracker
+        turned to another talker: its mouth still scoring as talking may be that window's
+        lag after the face stopped, so it is no second voice. The mouth of a run just begun
+        (the direction flips between two talkers as one starts) still counts, and a mouth
+        after the hold starts a run of its own."""
+        return (stamp_s <= tr.speaking_until_s and not tr.mouth_only
+                and tr.last_cone_s - tr.voice_onset_s >= MOUTH_LAG_S
+                and self._talker_change_s >= tr.last_cone_s)
+
     def _credit(self, tr: Track, m: SoundMeasurement, cone: bool = True) -> None:
         """Mark ``tr`` speaking from this block on (a new run of speech if it was quiet);
         ``cone``: the block's direction is this track's. The run spans its blocks whole,
@@ -114,6 +125,7 @@ class VoiceSteps:
             # the run is a mouth's alone only if no part of it was the voice's direction's
             into.mouth_only = gone.mouth_only and (into.mouth_only or not joined)
             into.last_voice_s = max(into.last_voice_s, gone.last_voice_s)
+            into.last_cone_s = max(into.last_cone_s, gone.last_cone_s)
             into.speaking_until_s = max(into.speaking_until_s, gone.speaking_until_s)
         self.voices.merge(gone.id, into.id)
 

@@ -229,6 +229,7 @@ class Track:
         self.voice_cones: deque[float] = deque(maxlen=10)  # cone angles of its last blocks
         self.voice_onset_s = -math.inf  # start of its current run of speech
         self.last_voice_s = -math.inf  # the end of its last block of speech
+        self.last_cone_s = -math.inf  # ... of its last block whose direction gated
         self.mouth_only = False  # its run of speech credited by its mouth alone so far
         self.mouth_activity: float | None = None  # of its last face, if the face had one
         self.mouth_stamp_s = -math.inf  # ... and when

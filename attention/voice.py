@@ -43,6 +43,9 @@ TEMPERING = 0.5  # per-block likelihood exponent: blocks overlap in the tracker'
 MERGE_MAX_RAD = math.radians(10.0)
 RESET_S = 0.3  # after a silence this long the speaker is mostly open again
 MOUTH_FRESH_S = 0.3  # a mouth seen moving (or still) this recently counts
+# the mouth score's window (perception.mouth_activity.MouthSettings.window_s): a face that
+# has just stopped talking still scores as talking for about this long
+MOUTH_LAG_S = 0.3
 VISIBLE_S = 0.5  # a face track seen this recently is visible
 # Mouth scores (``perception.mouth_activity``, ``robotinho bench mouth``): talking faces
 # 0.52-0.72, still ones 0.28-0.54 (a photograph's turned face highest)

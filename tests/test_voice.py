@@ -490,3 +490,58 @@ def test_a_wide_block_does_not_merge_a_hypothesis_into_a_face_far_off_its_cone()
     assert b.counts["merged"] == 0
     assert [p for p in b.persons(t) if p.unseen_speaker]
     assert not track_near(b, other, t).speaking
+
+
+def test_a_mouth_does_not_carry_a_run_on_once_the_direction_turned_from_it() -> None:
+    """A face in view talks on its own cone for 0.6 s, its mouth moving; then the direction
+    tracker turns to a voice out of view while the face's mouth still scores as talking
+    (the score's window lags ``MOUTH_LAG_S``). Its mouth no longer credits it: the floor
+    goes to the unseen speaker once the face's voice is ``VOICING_S`` old; once the run's
+    hold is over, the mouth starts a run of its own. Without the turn (a second talker the
+    tracker did not take over), or after a run shorter than the window (the direction
+    flipping between two talkers as one starts), the mouth keeps the face speaking."""
+    from attention.arbiter import VOICING_S, Arbiter
+    from attention.voice import MOUTH_LAG_S
+    from perception.mouth_activity import MouthSettings
+
+    assert MouthSettings().window_s == MOUTH_LAG_S
+    speaker = (1.6, 1.1, 1.6)  # out of the wide view at LOOK_UP, 34 deg left
+    other = (2.0, 0.0, 1.5)  # straight ahead, in view
+    assert camera_view(CFG, "wide", LOOK_UP, 0.0).sees(other)
+
+    def talk(b: Belief, t: float, source, seconds: float, turn: bool = False) -> float:
+        end, k = t + seconds, 0
+        while t < end - 1e-9:
+            t += BLOCK
+            if k % 2 == 0:
+                see(b, (other,), t, mouths={0: 0.75})  # the face's mouth: talking
+            b.update_sound(dataclasses.replace(
+                sound_measurement(CFG, LOOK_UP, source, t, 0.03), new_talker=turn and k == 0))
+            k += 1
+        return t
+
+    for turn, run_s in ((True, 0.6), (False, 0.6), (True, 0.1)):
+        assert (run_s >= MOUTH_LAG_S) == (run_s == 0.6)
+        b = Belief(SETTINGS)
+        t = 0.0
+        while t < 0.4:
+            see(b, (other,), t)
+            t += DT
+        arbiter = Arbiter(CFG)
+        t = talk(b, t, other, run_s)
+        face_id = track_near(b, other, t).track_id
+        turned_s = t
+        t = talk(b, t, speaker, 0.5, turn)
+        assert b.counts["unseen_speakers"] == 1
+        heard_s = b.person(face_id, t).last_voice_s
+        d = arbiter.step(t, b.persons(t))
+        if turn and run_s >= MOUTH_LAG_S:
+            assert heard_s < turned_s + 0.15  # a few blocks of the filter's memory, no more
+            assert t - heard_s > VOICING_S and d.gaze.reason == "unseen speaker"
+            # once its run's hold is over, the mouth starts a run of its own
+            t = talk(b, t, speaker, SETTINGS.speaking_hold_s)
+            face = b.person(face_id, t)
+            assert face.speaking and face.mouth_only and face.voice_onset_s > heard_s
+        else:
+            assert heard_s > t - 2 * BLOCK  # its mouth credits it to the end
+            assert d.gaze.track_id == face_id
