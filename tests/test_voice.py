@@ -79,6 +79,21 @@ def conversation(b: Belief, t: float, turns, mouths=None, outliers=()) -> float:
     return t
 
 
+def speak(b: Belief, t: float, source, seconds: float, faces=(ANNA, BEN),
+          mouths: dict[int, float] | None = None, turn: bool = False) -> float:
+    """Voice blocks from ``source`` for ``seconds``, ``faces`` every camera period (mouth
+    scores by index); the first block the direction tracker's turn to it if ``turn``."""
+    end, k = t + seconds, 0
+    while t < end - 1e-9:
+        t += BLOCK
+        if k % 2 == 0:
+            see(b, faces, t, mouths=mouths)
+        b.update_sound(dataclasses.replace(
+            sound_measurement(CFG, LOOK_UP, source, t, 0.03), new_talker=turn and k == 0))
+        k += 1
+    return t
+
+
 def test_likelihoods_and_mouth_odds() -> None:
     assert cone_likelihood(0.0, 0.01) > 10 * cone_likelihood(16.0, 0.01)
     assert cone_likelihood(400.0, 0.01) > 0.0  # outliers are possible, not impossible
@@ -428,22 +443,12 @@ def test_a_voice_back_after_a_pause_as_the_direction_turns_to_it_is_a_new_run() 
 
     assert SETTINGS.run_gap_s < 1.0 < SETTINGS.speaking_hold_s
 
-    def back(b: Belief, t: float, turned: bool) -> float:
-        """Ben's voice for 0.2 s, its first block the direction's turn to him if ``turned``."""
-        for k in range(10):
-            t += BLOCK
-            if k % 2 == 0:
-                see(b, (ANNA, BEN), t)
-            b.update_sound(dataclasses.replace(
-                sound_measurement(CFG, LOOK_UP, BEN, t, 0.03, 0.0), new_talker=turned and k == 0))
-        return t
-
     b, t = two_people()
     ben = track_near(b, BEN, t).track_id
     anna = track_near(b, ANNA, t).track_id
     t = conversation(b, t, [(BEN, 0.4), (ANNA, 0.25)])
     first = b.person(ben, t).voice_onset_s
-    t = back(b, t, turned=True)  # after a pause shorter than run_gap_s
+    t = speak(b, t, BEN, 0.2, turn=True)  # after a pause shorter than run_gap_s
     assert b.person(ben, t).voice_onset_s == first
     arbiter = Arbiter(CFG)
     for turned in (False, True):
@@ -451,7 +456,7 @@ def test_a_voice_back_after_a_pause_as_the_direction_turns_to_it_is_a_new_run() 
         assert b.person(ben, t).speaking  # held: silent for less than speaking_hold_s
         assert b.person(anna, t).voice_onset_s > first
         assert arbiter.step(t, b.persons(t)).gaze.track_id == anna
-        t = back(b, t, turned)
+        t = speak(b, t, BEN, 0.2, turn=turned)
         newer = b.person(ben, t).voice_onset_s > b.person(anna, t).voice_onset_s
         assert newer == turned
         d = arbiter.step(t, b.persons(t))
@@ -510,15 +515,8 @@ def test_a_mouth_does_not_carry_a_run_on_once_the_direction_turned_from_it() -> 
     assert camera_view(CFG, "wide", LOOK_UP, 0.0).sees(other)
 
     def talk(b: Belief, t: float, source, seconds: float, turn: bool = False) -> float:
-        end, k = t + seconds, 0
-        while t < end - 1e-9:
-            t += BLOCK
-            if k % 2 == 0:
-                see(b, (other,), t, mouths={0: 0.75})  # the face's mouth: talking
-            b.update_sound(dataclasses.replace(
-                sound_measurement(CFG, LOOK_UP, source, t, 0.03), new_talker=turn and k == 0))
-            k += 1
-        return t
+        # the face's mouth: talking
+        return speak(b, t, source, seconds, (other,), mouths={0: 0.75}, turn=turn)
 
     for turn, run_s in ((True, 0.6), (False, 0.6), (True, 0.1)):
         assert (run_s >= MOUTH_LAG_S) == (run_s == 0.6)
